@@ -1,0 +1,68 @@
+//! The commands of the `handfit` binary: `serve`, `eval`, `replay`, `load`, `profiles`.
+
+pub mod eval;
+pub mod load;
+pub mod profiles;
+pub mod replay;
+pub mod serve;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Errors of a command: printed once, with its causes, and exit code 1.
+pub type CliError = Box<dyn std::error::Error + Send + Sync>;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "handfit",
+    version,
+    about = "Data-glove calibration and joint-angle estimation server"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run the HTTP and WebSocket server.
+    Serve(serve::ServeArgs),
+    /// Reproduce the thesis's chapter 4 experiment on simulated people or recordings.
+    Eval(eval::EvalArgs),
+    /// Stream a recording (or a simulated user) to a server and print the estimates.
+    Replay(replay::ReplayArgs),
+    /// Open many concurrent streaming sessions and report throughput and latency.
+    Load(load::LoadArgs),
+    /// Regenerate the synthetic base persons in `profiles/`.
+    Profiles(profiles::ProfilesArgs),
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Serve(args) => runtime().and_then(|rt| rt.block_on(serve::run(args))),
+        Command::Eval(args) => eval::run(args),
+        Command::Replay(args) => runtime().and_then(|rt| rt.block_on(replay::run(args))),
+        Command::Load(args) => runtime().and_then(|rt| rt.block_on(load::run(args))),
+        Command::Profiles(args) => profiles::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let mut msg = format!("error: {e}");
+            let mut source = e.source();
+            while let Some(s) = source {
+                msg.push_str(&format!("\n  caused by: {s}"));
+                source = s.source();
+            }
+            eprintln!("{msg}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime, CliError> {
+    Ok(tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?)
+}

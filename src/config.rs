@@ -1,0 +1,69 @@
+//! Server configuration, validated once at start and shared read-only.
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// How log lines are written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum LogFormat {
+    #[default]
+    Text,
+    Json,
+}
+
+/// Everything `handfit serve` is configured with (flags over environment over defaults).
+#[derive(Debug, Clone)]
+pub struct Config {
+    pub addr: SocketAddr,
+    /// e.g. `sqlite://handfit.db`.
+    pub database_url: String,
+    /// Bearer token for admin writes (generated at start when not given).
+    pub admin_token: String,
+    /// When non-empty, client endpoints need one of these.
+    pub client_tokens: Vec<String>,
+    /// Load `profiles/` into an empty database at start.
+    pub load_default_profiles: bool,
+    /// Folder of the bundled profiles.
+    pub profiles_dir: PathBuf,
+    /// Browser origins allowed by CORS and by the WebSocket Origin check. Empty: none.
+    pub allowed_origins: Vec<String>,
+    /// Upgraded WebSocket sessions at once; one more is refused with 503.
+    pub max_sessions: usize,
+    /// Largest request body in bytes (413 past it).
+    pub body_limit: usize,
+    /// Largest WebSocket message in bytes (close 1009 past it).
+    pub ws_max_message: usize,
+    /// A silent WebSocket is pinged after this, and closed after twice this.
+    pub ws_idle_timeout: Duration,
+    /// Outgoing frames a session may queue before it is closed as not reading.
+    pub ws_send_queue: usize,
+    /// A request head that has not fully arrived by then closes the connection.
+    pub header_read_timeout: Duration,
+    pub log_format: LogFormat,
+}
+
+impl Config {
+    /// Defaults for tests and embedding: port 0, in-memory-free temporary values set by caller.
+    pub fn new(
+        addr: SocketAddr,
+        database_url: impl Into<String>,
+        admin_token: impl Into<String>,
+    ) -> Config {
+        Config {
+            addr,
+            database_url: database_url.into(),
+            admin_token: admin_token.into(),
+            client_tokens: Vec::new(),
+            load_default_profiles: true,
+            profiles_dir: PathBuf::from("profiles"),
+            allowed_origins: Vec::new(),
+            max_sessions: 1024,
+            body_limit: 8 * 1024 * 1024,
+            ws_max_message: 64 * 1024,
+            ws_idle_timeout: Duration::from_secs(30),
+            ws_send_queue: 256,
+            header_read_timeout: Duration::from_secs(5),
+            log_format: LogFormat::Text,
+        }
+    }
+}
