@@ -28,3 +28,9 @@ impl Sessions {
     /// Resolves when no session is live.
     pub async fn closed(&self) {}
 }
+
+/// The streaming routes (`GET /v1/calibrations/{id}/stream`), merged into the server's
+/// router by the http layer.
+pub fn routes() -> axum::Router<crate::app::AppState> {
+    axum::Router::new()
+}
