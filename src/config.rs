@@ -67,3 +67,43 @@ impl Config {
         }
     }
 }
+
+impl Config {
+    /// Refuses settings the server cannot honour, with what is wrong.
+    pub fn check(&self) -> Result<(), String> {
+        if self.admin_token.trim().is_empty() {
+            return Err("the admin token is empty".into());
+        }
+        if self.client_tokens.iter().any(|t| t.trim().is_empty()) {
+            return Err(
+                "a client token is empty (check HANDFIT_CLIENT_TOKENS for stray commas)".into(),
+            );
+        }
+        for o in &self.allowed_origins {
+            let ok = (o.starts_with("http://") || o.starts_with("https://"))
+                && !o.ends_with('/')
+                && o.split("://")
+                    .nth(1)
+                    .is_some_and(|rest| !rest.is_empty() && !rest.contains('/'))
+                && axum::http::HeaderValue::from_str(o).is_ok();
+            if !ok {
+                return Err(format!(
+                    "allowed origin {o:?} is not an origin like https://admin.example.com (scheme, host, optional port; no path)"
+                ));
+            }
+        }
+        if self.max_sessions == 0 {
+            return Err("--max-sessions must be at least 1".into());
+        }
+        if self.body_limit < 1024 {
+            return Err("--body-limit must be at least 1024 bytes".into());
+        }
+        if self.ws_max_message < 1024 {
+            return Err("the WebSocket message limit must be at least 1024 bytes".into());
+        }
+        if self.header_read_timeout.is_zero() || self.ws_idle_timeout.is_zero() {
+            return Err("timeouts must be longer than zero".into());
+        }
+        Ok(())
+    }
+}

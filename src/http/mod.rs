@@ -1,2 +1,185 @@
 //! REST routes, extractors and the one mapping of errors to problem+json.
-//! (Skeleton: the server work fills this in.)
+//!
+//! The routes live in one table ([`route_table`]): the router is built from it and
+//! [`route_list`] (which the OpenAPI test checks against `openapi.yaml`) reads it, so the
+//! two cannot drift apart.
+mod auth;
+mod error;
+pub mod extract;
+pub mod input;
+mod ops;
+
+pub use auth::{Admin, Client, check_admin, check_client_token};
+pub use error::{ApiError, PROBLEM_JSON, ProblemCode};
+pub use input::{validate_profile, validate_recording};
+
+use crate::app::AppState;
+use axum::Router;
+use axum::body::Body;
+use axum::extract::{DefaultBodyLimit, Request, State};
+use axum::handler::Handler;
+use axum::http::{HeaderValue, Method, StatusCode, header};
+use axum::middleware::Next;
+use axum::response::{IntoResponse, Response};
+use axum::routing::{MethodFilter, MethodRouter, on};
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+/// The streaming route, served by [`crate::ws::routes`].
+pub const STREAM_PATH: &str = "/v1/calibrations/{id}/stream";
+
+struct RouteDef {
+    method: Method,
+    path: &'static str,
+    handler: MethodRouter<AppState>,
+}
+
+fn route<H, T>(method: Method, path: &'static str, handler: H) -> RouteDef
+where
+    H: Handler<T, AppState>,
+    T: 'static,
+{
+    let filter = MethodFilter::try_from(method.clone()).expect("a standard method");
+    RouteDef {
+        method,
+        path,
+        handler: on(filter, handler),
+    }
+}
+
+fn route_table() -> Vec<RouteDef> {
+    vec![
+        route(Method::GET, "/healthz", ops::healthz),
+        route(Method::GET, "/readyz", ops::readyz),
+        route(Method::GET, "/metrics", ops::metrics),
+    ]
+}
+
+/// Every `(method, path)` the server answers, the WebSocket route included, in axum's
+/// `{param}` path syntax.
+pub fn route_list() -> Vec<(Method, &'static str)> {
+    let mut list: Vec<_> = route_table()
+        .into_iter()
+        .map(|r| (r.method, r.path))
+        .collect();
+    list.push((Method::GET, STREAM_PATH));
+    list
+}
+
+/// The whole router: REST table, streaming routes, fallbacks and layers.
+pub fn router(state: AppState) -> Router {
+    let mut by_path: BTreeMap<&'static str, MethodRouter<AppState>> = BTreeMap::new();
+    for r in route_table() {
+        let merged = match by_path.remove(r.path) {
+            Some(existing) => existing.merge(r.handler),
+            None => r.handler,
+        };
+        by_path.insert(r.path, merged);
+    }
+    let mut router = Router::new();
+    for (path, handler) in by_path {
+        router = router.route(path, handler);
+    }
+    let config = state.config.clone();
+    let router = router
+        .merge(crate::ws::routes())
+        .fallback(no_route)
+        .layer(DefaultBodyLimit::disable())
+        .layer(tower_http::limit::RequestBodyLimitLayer::new(
+            config.body_limit,
+        ))
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            problem_responses,
+        ))
+        .layer(axum::Extension(extract::BodyLimit(config.body_limit)));
+    let router = match cors(&config.allowed_origins) {
+        Some(cors) => router.layer(cors),
+        None => router,
+    };
+    router
+        .layer(
+            tower_http::trace::TraceLayer::new_for_http()
+                .make_span_with(|req: &Request| {
+                    // The path only: a query may carry a token.
+                    tracing::info_span!("request", method = %req.method(), path = %req.uri().path())
+                })
+                .on_request(())
+                .on_response(
+                    tower_http::trace::DefaultOnResponse::new()
+                        .level(tracing::Level::INFO)
+                        .latency_unit(tower_http::LatencyUnit::Micros),
+                )
+                .on_failure(()),
+        )
+        .with_state(state)
+}
+
+fn cors(origins: &[String]) -> Option<tower_http::cors::CorsLayer> {
+    if origins.is_empty() {
+        return None;
+    }
+    let origins: Vec<HeaderValue> = origins
+        .iter()
+        .filter_map(|o| HeaderValue::from_str(o).ok())
+        .collect();
+    Some(
+        tower_http::cors::CorsLayer::new()
+            .allow_origin(origins)
+            .allow_methods([Method::GET, Method::POST, Method::PUT, Method::DELETE])
+            .allow_headers([header::AUTHORIZATION, header::CONTENT_TYPE])
+            .expose_headers([header::LOCATION])
+            .max_age(Duration::from_secs(600)),
+    )
+}
+
+async fn no_route(method: Method, uri: axum::http::Uri) -> ApiError {
+    ApiError::not_found(format!("no route {method} {}", uri.path()))
+}
+
+/// Error responses made outside our handlers (axum's 405, tower-http's 413, the
+/// WebSocket upgrade's own rejections) become problem+json too; every error answered
+/// is counted by code.
+async fn problem_responses(State(state): State<AppState>, req: Request, next: Next) -> Response {
+    let res = next.run(req).await;
+    let status = res.status();
+    if status.is_client_error() || status.is_server_error() {
+        if let Some(ProblemCode(code)) = res.extensions().get::<ProblemCode>() {
+            state.metrics.error(code);
+            return res;
+        }
+        let err = match status {
+            StatusCode::PAYLOAD_TOO_LARGE => ApiError::payload_too_large(state.config.body_limit),
+            StatusCode::METHOD_NOT_ALLOWED => ApiError::new(
+                status,
+                "method_not_allowed",
+                "this route does not answer that method",
+            ),
+            _ => {
+                let code = if status.is_server_error() {
+                    "internal"
+                } else {
+                    "invalid_input"
+                };
+                let body = axum::body::to_bytes(res.into_body(), 4096)
+                    .await
+                    .unwrap_or_default();
+                let text = String::from_utf8_lossy(&body).trim().to_string();
+                let detail = if text.is_empty() {
+                    status.canonical_reason().unwrap_or("error").to_string()
+                } else {
+                    text
+                };
+                ApiError::new(status, code, detail)
+            }
+        };
+        state.metrics.error(err.code());
+        return err.into_response();
+    }
+    res
+}
+
+/// An empty `204 No Content`.
+pub fn no_content() -> Response {
+    (StatusCode::NO_CONTENT, Body::empty()).into_response()
+}

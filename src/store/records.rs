@@ -1,0 +1,84 @@
+//! The records the store reads and writes (plain data; JSON columns hold the
+//! estimation types whole).
+use crate::estimation::{BasePerson, FitDiagnostics, Normalization, UserModel};
+use serde::{Deserialize, Serialize};
+
+/// A stored base person.
+#[derive(Debug, Clone)]
+pub struct BasePersonRow {
+    pub id: String,
+    pub name: String,
+    pub hand_size_cm: f64,
+    pub motions: Vec<String>,
+    pub profile: BasePerson,
+    /// Present when the profile was fitted by this server from a recording.
+    pub diagnostics: Option<FitDiagnostics>,
+    pub created_at: String,
+    pub updated_at: String,
+}
+
+/// A base person as listed.
+#[derive(Debug, Clone, Serialize)]
+pub struct BasePersonSummary {
+    pub id: String,
+    pub name: String,
+    pub hand_size_cm: f64,
+    pub motions: Vec<String>,
+    pub created_at: String,
+}
+
+/// How a calibration's model was made: JSON `"personalized"` or `{"fixed": "<id>"}`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum CalibrationMode {
+    /// Interpolated between the two base persons nearest in hand size (eqs 3.5-3.9).
+    Personalized,
+    /// One base person unchanged (the thesis's system 2), by id.
+    Fixed(String),
+}
+
+/// A base person a calibration was made from, as it was then.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UsedBasePerson {
+    pub id: String,
+    pub hand_size_cm: f64,
+    pub weight: f64,
+}
+
+/// What the server has computed for a new calibration.
+#[derive(Debug, Clone)]
+pub struct NewCalibration {
+    pub user: String,
+    pub mode: CalibrationMode,
+    pub base_persons: Vec<UsedBasePerson>,
+    pub model: UserModel,
+    pub normalization: Option<Normalization>,
+}
+
+/// A stored calibration.
+#[derive(Debug, Clone)]
+pub struct CalibrationRow {
+    pub id: String,
+    pub user: String,
+    pub mode: CalibrationMode,
+    pub hand_size_cm: f64,
+    pub extrapolated: bool,
+    pub base_persons: Vec<UsedBasePerson>,
+    pub model: UserModel,
+    pub normalization: Option<Normalization>,
+    pub created_at: String,
+}
+
+/// A calibration as listed (without its model).
+#[derive(Debug, Clone, Serialize)]
+pub struct CalibrationSummary {
+    pub id: String,
+    pub user: String,
+    pub mode: CalibrationMode,
+    pub hand_size_cm: f64,
+    pub extrapolated: bool,
+    /// True when the calibration normalizes raw frames (it has a normalization).
+    pub raw_frames: bool,
+    pub created_at: String,
+}
