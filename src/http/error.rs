@@ -72,6 +72,12 @@ impl ApiError {
         &self.detail
     }
 
+    /// The same error with `what:` in front of its detail (e.g. which frame).
+    pub fn context(mut self, what: &str) -> ApiError {
+        self.detail = format!("{what}: {}", self.detail);
+        self
+    }
+
     pub fn invalid_input(detail: impl Into<String>) -> ApiError {
         Self::new(StatusCode::BAD_REQUEST, "invalid_input", detail)
     }

@@ -4,10 +4,13 @@
 //! [`route_list`] (which the OpenAPI test checks against `openapi.yaml`) reads it, so the
 //! two cannot drift apart.
 mod auth;
+mod base_persons;
+mod calibrations;
 mod error;
 pub mod extract;
 pub mod input;
 mod ops;
+mod sessions;
 
 pub use auth::{Admin, Client, check_admin, check_client_token};
 pub use error::{ApiError, PROBLEM_JSON, ProblemCode};
@@ -52,6 +55,39 @@ fn route_table() -> Vec<RouteDef> {
         route(Method::GET, "/healthz", ops::healthz),
         route(Method::GET, "/readyz", ops::readyz),
         route(Method::GET, "/metrics", ops::metrics),
+        route(Method::GET, "/v1/base-persons", base_persons::list),
+        route(Method::POST, "/v1/base-persons", base_persons::create),
+        route(Method::GET, "/v1/base-persons/{id}", base_persons::get),
+        route(Method::PUT, "/v1/base-persons/{id}", base_persons::replace),
+        route(
+            Method::DELETE,
+            "/v1/base-persons/{id}",
+            base_persons::delete,
+        ),
+        route(
+            Method::GET,
+            "/v1/base-persons/{a}/covariance-test/{b}",
+            base_persons::get_covariance_test,
+        ),
+        route(
+            Method::GET,
+            "/v1/hand-size-model",
+            base_persons::get_hand_size_model,
+        ),
+        route(Method::GET, "/v1/calibrations", calibrations::list),
+        route(Method::POST, "/v1/calibrations", calibrations::create),
+        route(Method::GET, "/v1/calibrations/{id}", calibrations::get),
+        route(
+            Method::DELETE,
+            "/v1/calibrations/{id}",
+            calibrations::delete,
+        ),
+        route(
+            Method::POST,
+            "/v1/calibrations/{id}/estimate",
+            calibrations::estimate,
+        ),
+        route(Method::GET, "/v1/sessions", sessions::list),
     ]
 }
 
