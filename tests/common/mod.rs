@@ -33,9 +33,13 @@ impl TestServer {
     /// A server with extra `serve` flags and environment. With `HANDFIT_TEST_URL` set
     /// the flags cannot be applied; such tests should call [`TestServer::local_only`].
     pub fn start_with(args: &[&str], envs: &[(&str, &str)]) -> TestServer {
-        let client = reqwest::Client::builder().timeout(Duration::from_secs(30)).build().unwrap();
+        let client = reqwest::Client::builder()
+            .timeout(Duration::from_secs(30))
+            .build()
+            .unwrap();
         if let Ok(url) = std::env::var("HANDFIT_TEST_URL") {
-            let admin_token = std::env::var("HANDFIT_TEST_ADMIN_TOKEN").unwrap_or_else(|_| ADMIN_TOKEN.into());
+            let admin_token =
+                std::env::var("HANDFIT_TEST_ADMIN_TOKEN").unwrap_or_else(|_| ADMIN_TOKEN.into());
             return TestServer {
                 url: url.trim_end_matches('/').to_string(),
                 admin_token,
@@ -54,7 +58,10 @@ impl TestServer {
             child: None,
             dir: Some(dir),
             args: args.iter().map(|s| s.to_string()).collect(),
-            envs: envs.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect(),
+            envs: envs
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect(),
         };
         server.spawn("127.0.0.1:0");
         server
@@ -67,7 +74,11 @@ impl TestServer {
     }
 
     pub fn database_path(&self) -> PathBuf {
-        self.dir.as_ref().expect("local server").path().join("handfit.db")
+        self.dir
+            .as_ref()
+            .expect("local server")
+            .path()
+            .join("handfit.db")
     }
 
     pub fn ws_url(&self, path: &str) -> String {
@@ -82,7 +93,14 @@ impl TestServer {
         let db = format!("sqlite://{}", self.database_path().display());
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_handfit"));
         cmd.arg("serve")
-            .args(["--addr", addr, "--database-url", &db, "--admin-token", ADMIN_TOKEN])
+            .args([
+                "--addr",
+                addr,
+                "--database-url",
+                &db,
+                "--admin-token",
+                ADMIN_TOKEN,
+            ])
             .args(&self.args)
             .env_remove("HANDFIT_ADDR")
             .env_remove("HANDFIT_DATABASE_URL")
@@ -110,10 +128,12 @@ impl TestServer {
                 }
             }
         });
-        let url = rx.recv_timeout(Duration::from_secs(60)).unwrap_or_else(|_| {
-            let status = child.try_wait();
-            panic!("handfit serve did not report its address (status {status:?})")
-        });
+        let url = rx
+            .recv_timeout(Duration::from_secs(60))
+            .unwrap_or_else(|_| {
+                let status = child.try_wait();
+                panic!("handfit serve did not report its address (status {status:?})")
+            });
         self.url = url.trim_end_matches('/').to_string();
         self.child = Some(child);
     }
@@ -158,7 +178,9 @@ impl TestServer {
     }
 
     pub fn admin(&self, method: reqwest::Method, path: &str) -> reqwest::RequestBuilder {
-        self.client.request(method, self.http(path)).bearer_auth(&self.admin_token)
+        self.client
+            .request(method, self.http(path))
+            .bearer_auth(&self.admin_token)
     }
 }
 
