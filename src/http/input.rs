@@ -1,26 +1,27 @@
 //! Bounds of what the API accepts, checked at the boundary so the estimation layer only
 //! sees values a real glove and hand can produce.
 //!
-//! Decisions (METHOD.md section 9 leaves "non-finite or out-of-range input" open):
+//! Decisions (METHOD.md section 9 leaves "non-finite or out-of-range input" open); the
+//! bands are the estimation layer's recording bands, so a value accepted here is never
+//! refused later for range:
 //! - Raw sensor values are the glove's 12-bit readings: `0..=4095`.
 //! - Normalized values are MCP-equivalent degrees (eq 2.6: 0 straight, 90 for the MCP
-//!   joint at a right angle). A clenched fist stays well under 300; `-360..=720` leaves
-//!   room for any glove while refusing raw values sent by mistake as normalized ones
-//!   (they run to 4095) and numbers that are plainly wrong.
-//! - Joint angles (reference glove) lie in `-180..=180` degrees.
-//! - Hand sizes (wrist crease to middle fingertip) lie in `5..=40` cm.
+//!   joint at a right angle): `-90..=270`. That covers a clenched fist of any glove and
+//!   refuses raw values sent by mistake as normalized ones (they run to 4095).
+//! - Joint angles (reference glove) lie in `-90..=180` degrees.
+//! - Hand sizes (wrist crease to middle fingertip) lie in `10..=30` cm.
 use super::error::ApiError;
 use crate::estimation::{BasePerson, JointAngles, Recording, Sensors};
 use crate::store::LoadedCalibration;
 
 pub const RAW_MIN: f64 = 0.0;
 pub const RAW_MAX: f64 = 4095.0;
-pub const NORMALIZED_MIN: f64 = -360.0;
-pub const NORMALIZED_MAX: f64 = 720.0;
-pub const ANGLE_MIN: f64 = -180.0;
+pub const NORMALIZED_MIN: f64 = -90.0;
+pub const NORMALIZED_MAX: f64 = 270.0;
+pub const ANGLE_MIN: f64 = -90.0;
 pub const ANGLE_MAX: f64 = 180.0;
-pub const HAND_SIZE_MIN: f64 = 5.0;
-pub const HAND_SIZE_MAX: f64 = 40.0;
+pub const HAND_SIZE_MIN: f64 = 10.0;
+pub const HAND_SIZE_MAX: f64 = 30.0;
 /// Longest base person or user name, in characters.
 pub const NAME_MAX: usize = 200;
 
@@ -172,7 +173,7 @@ mod tests {
         assert!(e.detail().contains("sensor 3"), "{}", e.detail());
         assert!(check_raw("f", &Sensors::repeat(4095.0)).is_ok());
         assert!(check_normalized("f", &Sensors::repeat(f64::NAN)).is_err());
-        assert!(check_normalized("f", &Sensors::repeat(-361.0)).is_err());
+        assert!(check_normalized("f", &Sensors::repeat(-91.0)).is_err());
     }
 
     #[test]

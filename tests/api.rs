@@ -1,0 +1,865 @@
+//! The REST contract over HTTP only: base persons, hand-size model, covariance test,
+//! calibrations, estimation, sessions, operations routes, and every REST bad input of
+//! the server issue (each answered with problem+json, losing nothing stored).
+
+mod common;
+
+use common::{TestServer, assert_no_null, expect_problem, sim_recording};
+use handfit::sim::SimPerson;
+use reqwest::Method;
+use serde_json::{Value, json};
+
+fn sensors(v: &handfit::estimation::Sensors) -> Value {
+    json!(v.iter().copied().collect::<Vec<f64>>())
+}
+
+async fn base_count(server: &TestServer) -> usize {
+    let body: Value = server
+        .get("/v1/base-persons")
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    body["base_persons"].as_array().unwrap().len()
+}
+
+async fn post_base_raw(server: &TestServer, body: String) -> reqwest::Response {
+    server
+        .admin(Method::POST, "/v1/base-persons")
+        .header("content-type", "application/json")
+        .body(body)
+        .send()
+        .await
+        .unwrap()
+}
+
+#[tokio::test]
+async fn base_person_lifecycle() {
+    let server = TestServer::start();
+    let rec = sim_recording("lifecycle-a", 18.1, 11);
+    let resp = server
+        .admin(Method::POST, "/v1/base-persons")
+        .json(&json!({ "recording": rec }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 201);
+    let location = resp.headers()["location"].to_str().unwrap().to_string();
+    let created: Value = resp.json().await.unwrap();
+    assert_no_null(&created, "$");
+    let id = created["id"].as_str().unwrap().to_string();
+    assert_eq!(location, format!("/v1/base-persons/{id}"));
+    assert_eq!(created["name"], "lifecycle-a");
+    assert_eq!(created["hand_size_cm"], 18.1);
+    assert!(
+        created["diagnostics"]["motions"]["standard"].is_object(),
+        "{created}"
+    );
+    assert_eq!(created["motions"].as_array().unwrap().len(), 4);
+
+    // GET one returns the stored profile; GET list the summary.
+    let got: Value = server
+        .get(&location)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(got["profile"], created["profile"]);
+    let list: Value = server
+        .get("/v1/base-persons")
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let items = list["base_persons"].as_array().unwrap();
+    assert_eq!(items.len(), 1);
+    assert_eq!(items[0]["id"], id.as_str());
+    for key in ["name", "hand_size_cm", "motions", "created_at"] {
+        assert!(items[0].get(key).is_some(), "summary lacks {key}: {list}");
+    }
+
+    // The fitted profile uploads as a profile (the form GET returns) under a new name
+    // and hand size.
+    let mut profile = got["profile"].clone();
+    profile["name"] = json!("lifecycle-b");
+    profile["hand_size_cm"] = json!(19.4);
+    let resp = server
+        .admin(Method::POST, "/v1/base-persons")
+        .json(&json!({ "profile": profile }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 201);
+    let b: Value = resp.json().await.unwrap();
+    assert!(b.get("diagnostics").is_none(), "{b}");
+    let b_id = b["id"].as_str().unwrap().to_string();
+
+    // Same name: 409; same hand size: 409; nothing added.
+    let mut same_name = profile.clone();
+    same_name["hand_size_cm"] = json!(21.0);
+    let resp = server
+        .admin(Method::POST, "/v1/base-persons")
+        .json(&json!({ "profile": same_name }))
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 409, "conflict").await;
+    let mut same_size = profile.clone();
+    same_size["name"] = json!("lifecycle-c");
+    let resp = server
+        .admin(Method::POST, "/v1/base-persons")
+        .json(&json!({ "profile": same_size }))
+        .send()
+        .await
+        .unwrap();
+    let p = expect_problem(resp, 409, "conflict").await;
+    assert!(p["detail"].as_str().unwrap().contains("hand size"), "{p}");
+    assert_eq!(base_count(&server).await, 2);
+
+    // PUT replaces (renaming to a taken name is a conflict).
+    let mut renamed = profile.clone();
+    renamed["name"] = json!("lifecycle-a");
+    let resp = server
+        .admin(Method::PUT, &format!("/v1/base-persons/{b_id}"))
+        .json(&json!({ "profile": renamed }))
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 409, "conflict").await;
+    let mut replaced = profile.clone();
+    replaced["name"] = json!("lifecycle-b2");
+    let resp = server
+        .admin(Method::PUT, &format!("/v1/base-persons/{b_id}"))
+        .json(&json!({ "profile": replaced }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 200);
+    let r: Value = resp.json().await.unwrap();
+    assert_eq!(r["name"], "lifecycle-b2");
+    assert_eq!(r["id"], b_id.as_str());
+    assert_eq!(r["created_at"], b["created_at"]);
+
+    // DELETE 204, then 404 for GET, PUT and DELETE.
+    let resp = server
+        .admin(Method::DELETE, &format!("/v1/base-persons/{b_id}"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 204);
+    let resp = server
+        .get(&format!("/v1/base-persons/{b_id}"))
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 404, "not_found").await;
+    let resp = server
+        .admin(Method::DELETE, &format!("/v1/base-persons/{b_id}"))
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 404, "not_found").await;
+    let resp = server
+        .admin(Method::PUT, "/v1/base-persons/no-such-id")
+        .json(&json!({ "profile": profile }))
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 404, "not_found").await;
+    assert_eq!(base_count(&server).await, 1);
+}
+
+/// Every bad base-person body: a clear 4xx problem, and nothing stored.
+#[tokio::test]
+async fn bad_base_person_bodies_are_refused() {
+    let server = TestServer::start();
+    let rec = sim_recording("bad-input", 18.0, 21);
+    let with = |f: &dyn Fn(&mut Value)| {
+        let mut r = rec.clone();
+        f(&mut r);
+        json!({ "recording": r }).to_string()
+    };
+    let valid = with(&|_| {});
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "malformed JSON",
+            valid[..valid.len() / 2].to_string(),
+            "JSON",
+        ),
+        ("not JSON at all", "recording=yes".into(), "JSON"),
+        ("empty body", String::new(), "empty"),
+        (
+            "four sensors in a fist frame",
+            with(&|r| r["fist"][0] = json!([1.0, 2.0, 3.0, 4.0])),
+            "expected 5",
+        ),
+        (
+            "four fingers of angles",
+            with(&|r| {
+                let rows =
+                    r["motions"]["standard"][0][0]["angles"].as_array().unwrap()[..4].to_vec();
+                r["motions"]["standard"][0][0]["angles"] = json!(rows);
+            }),
+            "expected 5",
+        ),
+        (
+            "two joints in a finger",
+            with(&|r| r["motions"]["standard"][0][0]["angles"][1] = json!([1.0, 2.0])),
+            "expected 3",
+        ),
+        (
+            "a number that is not finite",
+            valid.replacen("\"hand_size_cm\":18.0", "\"hand_size_cm\":1e999", 1),
+            "out of range",
+        ),
+        (
+            "a sensor value out of range",
+            with(&|r| r["fist"][0][2] = json!(5000.0)),
+            "sensor 3",
+        ),
+        (
+            "an angle out of range",
+            with(&|r| r["motions"]["standard"][0][0]["angles"][0][0] = json!(400.0)),
+            "range",
+        ),
+        (
+            "a hand size out of range",
+            with(&|r| r["hand_size_cm"] = json!(55.0)),
+            "hand_size_cm",
+        ),
+        (
+            "an unknown field",
+            with(&|r| r["gender"] = json!("x")),
+            "unknown field",
+        ),
+        (
+            "neither recording nor profile",
+            json!({ "person": rec }).to_string(),
+            "unknown variant",
+        ),
+        (
+            "too few trials",
+            with(&|r| {
+                let t = r["motions"]["standard"].as_array().unwrap()[..2].to_vec();
+                r["motions"]["standard"] = json!(t);
+            }),
+            "trials",
+        ),
+        (
+            "too few frames",
+            with(&|r| {
+                let f = r["motions"]["tripod"][1].as_array().unwrap()[..2].to_vec();
+                r["motions"]["tripod"][1] = json!(f);
+            }),
+            "frames",
+        ),
+        ("no fist frames", with(&|r| r["fist"] = json!([])), "fist"),
+    ];
+    assert!(
+        valid.contains("\"hand_size_cm\":18.0"),
+        "template has the hand size to break"
+    );
+    for (what, body, needle) in cases {
+        let resp = post_base_raw(&server, body).await;
+        let p = expect_problem(resp, 400, "invalid_input").await;
+        let detail = p["detail"].as_str().unwrap();
+        assert!(
+            detail.contains(needle),
+            "{what}: detail {detail:?} lacks {needle:?}"
+        );
+    }
+    // JSON without the JSON content type.
+    let resp = server
+        .admin(Method::POST, "/v1/base-persons")
+        .header("content-type", "text/plain")
+        .body(valid.clone())
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 415, "unsupported_media_type").await;
+    assert_eq!(
+        base_count(&server).await,
+        0,
+        "a refused body stored something"
+    );
+
+    // A profile with a broken covariance (not symmetric) is refused too.
+    let ok = post_base_raw(&server, valid).await;
+    assert_eq!(ok.status(), 201);
+    let stored: Value = ok.json().await.unwrap();
+    let mut profile = stored["profile"].clone();
+    profile["name"] = json!("bad-profile");
+    profile["hand_size_cm"] = json!(20.0);
+    profile["motions"]["standard"]["points"][0]["cov"][0][1] = json!(1234.5);
+    let resp = post_base_raw(&server, json!({ "profile": profile }).to_string()).await;
+    let p = expect_problem(resp, 400, "invalid_input").await;
+    assert!(p["detail"].as_str().unwrap().contains("symmetric"), "{p}");
+    assert_eq!(base_count(&server).await, 1);
+}
+
+#[tokio::test]
+async fn body_over_the_limit_is_413() {
+    let server = TestServer::start();
+    // 9 MiB of valid JSON, over the default 8 MiB.
+    let big = format!(
+        "{{\"recording\": {{\"name\": \"{}\"}}}}",
+        "x".repeat(9 * 1024 * 1024)
+    );
+    let resp = post_base_raw(&server, big).await;
+    expect_problem(resp, 413, "payload_too_large").await;
+    assert_eq!(base_count(&server).await, 0);
+}
+
+#[tokio::test]
+async fn admin_writes_need_the_admin_token() {
+    let server = TestServer::start();
+    let body = json!({ "recording": sim_recording("auth", 18.0, 5) });
+    let resp = server
+        .post("/v1/base-persons")
+        .json(&body)
+        .send()
+        .await
+        .unwrap();
+    let resp_headers = resp.headers().clone();
+    expect_problem(resp, 401, "unauthorized").await;
+    assert_eq!(resp_headers["www-authenticate"], "Bearer");
+    let resp = server
+        .post("/v1/base-persons")
+        .bearer_auth("not-the-token")
+        .json(&body)
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 403, "forbidden").await;
+    let resp = server
+        .post("/v1/base-persons")
+        .header("authorization", "Basic YWRtaW46YWRtaW4=")
+        .json(&body)
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 401, "unauthorized").await;
+    for (method, path) in [
+        (Method::DELETE, "/v1/base-persons/x"),
+        (Method::PUT, "/v1/base-persons/x"),
+        (Method::GET, "/v1/sessions"),
+    ] {
+        let resp = server
+            .client
+            .request(method, server.http(path))
+            .send()
+            .await
+            .unwrap();
+        expect_problem(resp, 401, "unauthorized").await;
+    }
+    assert_eq!(base_count(&server).await, 0);
+}
+
+#[tokio::test]
+async fn client_tokens_guard_client_endpoints() {
+    let server = TestServer::start_with(
+        &["--no-default-profiles"],
+        &[("HANDFIT_CLIENT_TOKENS", "tok-one, tok-two")],
+    );
+    if !server.is_local() {
+        eprintln!(
+            "client_tokens_guard_client_endpoints: needs its own server; not run against HANDFIT_TEST_URL"
+        );
+        return;
+    }
+    let resp = server.get("/v1/base-persons").send().await.unwrap();
+    expect_problem(resp, 401, "unauthorized").await;
+    let resp = server
+        .get("/v1/calibrations")
+        .bearer_auth("tok-three")
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 403, "forbidden").await;
+    for tok in ["tok-one", "tok-two", common::ADMIN_TOKEN] {
+        let resp = server
+            .get("/v1/calibrations")
+            .bearer_auth(tok)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(resp.status(), 200, "token {tok}");
+    }
+    // A client token is not the admin token.
+    let resp = server
+        .post("/v1/base-persons")
+        .bearer_auth("tok-one")
+        .json(&json!({ "recording": sim_recording("x", 18.0, 1) }))
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 403, "forbidden").await;
+    // Operations routes stay open.
+    assert_eq!(server.get("/healthz").send().await.unwrap().status(), 200);
+}
+
+#[tokio::test]
+async fn cors_allows_only_configured_origins() {
+    let server = TestServer::start_with(
+        &[
+            "--no-default-profiles",
+            "--allowed-origins",
+            "https://admin.example",
+        ],
+        &[],
+    );
+    if !server.is_local() {
+        eprintln!(
+            "cors_allows_only_configured_origins: needs its own server; not run against HANDFIT_TEST_URL"
+        );
+        return;
+    }
+    let preflight = |origin: &'static str| {
+        server
+            .client
+            .request(Method::OPTIONS, server.http("/v1/base-persons"))
+            .header("origin", origin)
+            .header("access-control-request-method", "POST")
+            .header(
+                "access-control-request-headers",
+                "authorization, content-type",
+            )
+            .send()
+    };
+    let ok = preflight("https://admin.example").await.unwrap();
+    assert!(ok.status().is_success(), "{}", ok.status());
+    assert_eq!(
+        ok.headers()["access-control-allow-origin"],
+        "https://admin.example"
+    );
+    let methods = ok.headers()["access-control-allow-methods"]
+        .to_str()
+        .unwrap()
+        .to_string();
+    assert!(methods.contains("POST"), "{methods}");
+    let other = preflight("https://evil.example").await.unwrap();
+    assert!(other.headers().get("access-control-allow-origin").is_none());
+    let get = server
+        .get("/v1/base-persons")
+        .header("origin", "https://admin.example")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        get.headers()["access-control-allow-origin"],
+        "https://admin.example"
+    );
+    let get = server
+        .get("/v1/base-persons")
+        .header("origin", "https://evil.example")
+        .send()
+        .await
+        .unwrap();
+    assert!(get.headers().get("access-control-allow-origin").is_none());
+}
+
+#[tokio::test]
+async fn calibration_estimate_and_listing() {
+    let server = TestServer::start();
+    let user = SimPerson::new(18.6, 77);
+    let fist: Vec<Value> = user.fist(3, 1).iter().map(|f| sensors(&f.s)).collect();
+
+    // No base persons, then one: a personalized calibration is refused.
+    let body = json!({ "user": "u1", "fist": fist, "mode": "personalized" });
+    let resp = server
+        .post("/v1/calibrations")
+        .json(&body)
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 409, "insufficient_base_persons").await;
+    let a = server.upload_base("cal-a", 17.0, 100).await;
+    let resp = server
+        .post("/v1/calibrations")
+        .json(&body)
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 409, "insufficient_base_persons").await;
+    let resp = server.get("/v1/hand-size-model").send().await.unwrap();
+    expect_problem(resp, 409, "insufficient_base_persons").await;
+
+    let b = server.upload_base("cal-b", 18.1, 101).await;
+    let c = server.upload_base("cal-c", 20.5, 102).await;
+    let ids = [a.clone(), b.clone(), c.clone()];
+
+    let hsm: Value = server
+        .get("/v1/hand-size-model")
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_no_null(&hsm, "$");
+    assert!(
+        hsm["a"].is_f64() && hsm["b"].is_f64() && hsm["r2"].is_f64(),
+        "{hsm}"
+    );
+    assert_eq!(hsm["points"].as_array().unwrap().len(), 3);
+
+    let resp = server
+        .post("/v1/calibrations")
+        .json(&body)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 201);
+    let location = resp.headers()["location"].to_str().unwrap().to_string();
+    let cal: Value = resp.json().await.unwrap();
+    assert_no_null(&cal, "$");
+    let cal_id = cal["id"].as_str().unwrap().to_string();
+    assert_eq!(location, format!("/v1/calibrations/{cal_id}"));
+    assert_eq!(cal["user"], "u1");
+    assert!(
+        cal["hand_size_cm"].is_f64() && cal["extrapolated"].is_boolean(),
+        "{cal}"
+    );
+    assert!(cal["model"]["motions"]["standard"].is_object(), "{cal}");
+    let used = cal["base_persons"].as_array().unwrap();
+    assert!(!used.is_empty());
+    for u in used {
+        assert!(ids.contains(&u["id"].as_str().unwrap().to_string()), "{u}");
+        assert!(u["weight"].is_f64() && u["hand_size_cm"].is_f64(), "{u}");
+    }
+    let got: Value = server
+        .get(&location)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(got, cal);
+
+    // Fixed mode by id; an unknown id is 404.
+    let resp = server
+        .post("/v1/calibrations")
+        .json(&json!({ "user": "u1", "fist": fist, "mode": { "fixed": b } }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 201);
+    let fixed: Value = resp.json().await.unwrap();
+    assert_eq!(fixed["base_persons"].as_array().unwrap().len(), 1);
+    assert_eq!(fixed["base_persons"][0]["id"], b.as_str());
+    let resp = server
+        .post("/v1/calibrations")
+        .json(&json!({ "user": "u1", "fist": fist, "mode": { "fixed": "nobody" } }))
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 404, "not_found").await;
+
+    // Covariance test between two base persons.
+    let resp = server
+        .get(&format!(
+            "/v1/base-persons/{a}/covariance-test/{c}?alpha=0.001"
+        ))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 200);
+    let test: Value = resp.json().await.unwrap();
+    assert_no_null(&test, "$");
+    assert_eq!(test["alpha"], 0.001);
+    let standard = &test["motions"]["standard"];
+    assert!(standard["equal"].is_boolean(), "{test}");
+    let point = &standard["points"][0];
+    for key in ["chi2", "df", "p_value"] {
+        assert!(point.get(key).is_some(), "point lacks {key}: {point}");
+    }
+    for (q, code, status) in [
+        ("?alpha=2", "invalid_input", 400),
+        ("?alpha=abc", "invalid_input", 400),
+        ("?beta=1", "invalid_input", 400),
+    ] {
+        let resp = server
+            .get(&format!("/v1/base-persons/{a}/covariance-test/{c}{q}"))
+            .send()
+            .await
+            .unwrap();
+        expect_problem(resp, status, code).await;
+    }
+    let resp = server
+        .get(&format!("/v1/base-persons/{a}/covariance-test/nobody"))
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 404, "not_found").await;
+
+    // Estimates: one per frame, in order, both estimators, no nulls.
+    let frames: Vec<Value> = user
+        .trial("tripod", 3)
+        .iter()
+        .map(|f| sensors(&f.s))
+        .collect();
+    for estimator in ["likelihood", "euclidean"] {
+        let resp = server
+            .post(&format!("/v1/calibrations/{cal_id}/estimate"))
+            .json(&json!({ "frames": frames, "estimator": estimator }))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(resp.status(), 200);
+        let out: Value = resp.json().await.unwrap();
+        assert_no_null(&out, "$");
+        let est = out["estimates"].as_array().unwrap();
+        assert_eq!(est.len(), frames.len());
+        for e in est {
+            let rows = e["angles"].as_array().unwrap();
+            assert_eq!(rows.len(), 5);
+            assert!(rows.iter().all(|r| r.as_array().unwrap().len() == 3));
+            let ratios = e["ratios"].as_object().unwrap();
+            assert_eq!(ratios.len(), 4, "{e}");
+            let sum: f64 = ratios.values().map(|r| r.as_f64().unwrap()).sum();
+            assert!((sum - 1.0).abs() < 1e-6, "ratios sum to {sum}");
+        }
+    }
+
+    // Listing by user, deleting.
+    let list: Value = server
+        .get("/v1/calibrations?user=u1")
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(list["calibrations"].as_array().unwrap().len(), 2);
+    let list: Value = server
+        .get("/v1/calibrations?user=u2")
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(list["calibrations"].as_array().unwrap().len(), 0);
+
+    // Deleting a base person leaves calibrations made from it working.
+    let resp = server
+        .admin(Method::DELETE, &format!("/v1/base-persons/{b}"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 204);
+    let fixed_id = fixed["id"].as_str().unwrap();
+    let resp = server
+        .post(&format!("/v1/calibrations/{fixed_id}/estimate"))
+        .json(&json!({ "frames": [frames[0]] }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 200);
+
+    let resp = server
+        .client
+        .delete(server.http(&location))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 204);
+    let resp = server.get(&location).send().await.unwrap();
+    expect_problem(resp, 404, "not_found").await;
+    let resp = server
+        .post(&format!("/v1/calibrations/{cal_id}/estimate"))
+        .json(&json!({ "frames": [frames[0]] }))
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 404, "not_found").await;
+}
+
+#[tokio::test]
+async fn bad_calibration_and_estimate_bodies_are_refused() {
+    let server = TestServer::start();
+    server.upload_base("bad-cal-a", 17.0, 200).await;
+    server.upload_base("bad-cal-b", 20.0, 201).await;
+    let user = SimPerson::new(18.6, 78);
+    let fist: Vec<Value> = user.fist(2, 1).iter().map(|f| sensors(&f.s)).collect();
+    let raw_fist: Vec<Value> = user.fist(2, 1).iter().map(|f| sensors(&f.raw)).collect();
+    let ok = json!({ "user": "bad", "fist": fist });
+    let cases: Vec<(&str, String, &str)> = vec![
+        ("malformed JSON", "{\"user\": \"bad\", \"fist\": [[1,2".into(), "JSON"),
+        ("six sensors", json!({"user": "bad", "fist": [[1, 2, 3, 4, 5, 6]]}).to_string(), "expected 5"),
+        ("not finite", ok.to_string().replacen("[[", "[[1e999,", 1), "out of range"),
+        ("normalized value out of range", json!({"user": "bad", "fist": [[10, 20, 900, 30, 40]]}).to_string(), "sensor 3"),
+        ("no fist", json!({"user": "bad", "fist": []}).to_string(), "fist"),
+        ("empty user", json!({"user": " ", "fist": fist}).to_string(), "user"),
+        ("unknown field", json!({"user": "bad", "fist": fist, "hand": 1}).to_string(), "unknown field"),
+        ("unknown mode", json!({"user": "bad", "fist": fist, "mode": "best"}).to_string(), "unknown variant"),
+        (
+            "raw fist out of the 12-bit range",
+            json!({"user": "bad", "fist": [[100, 200, 5000, 300, 400]], "normalization": {"coefficients": [[0.05, -10.0], [0.05, -10.0], [0.05, -10.0], [0.05, -10.0], [0.05, -10.0]]}}).to_string(),
+            "raw",
+        ),
+        (
+            "zero normalization gain",
+            json!({"user": "bad", "fist": raw_fist, "normalization": {"coefficients": [[0.0, 1.0], [0.05, -10.0], [0.05, -10.0], [0.05, -10.0], [0.05, -10.0]]}}).to_string(),
+            "zero",
+        ),
+        (
+            "missing normalization sample",
+            json!({"user": "bad", "fist": raw_fist, "normalization": {"samples": {"0": [1, 2, 3, 4, 5], "30": [1, 2, 3, 4, 5], "60": [1, 2, 3, 4, 5]}}}).to_string(),
+            "90",
+        ),
+    ];
+    for (what, body, needle) in cases {
+        let resp = server
+            .post("/v1/calibrations")
+            .header("content-type", "application/json")
+            .body(body)
+            .send()
+            .await
+            .unwrap();
+        let p = expect_problem(resp, 400, "invalid_input").await;
+        let detail = p["detail"].as_str().unwrap();
+        assert!(
+            detail.contains(needle),
+            "{what}: detail {detail:?} lacks {needle:?}"
+        );
+    }
+    let list: Value = server
+        .get("/v1/calibrations")
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(list["calibrations"].as_array().unwrap().len(), 0);
+
+    let resp = server
+        .post("/v1/calibrations")
+        .json(&ok)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 201);
+    let cal: Value = resp.json().await.unwrap();
+    let path = format!("/v1/calibrations/{}/estimate", cal["id"].as_str().unwrap());
+    let cases: Vec<(&str, Value, &str)> = vec![
+        (
+            "four sensors",
+            json!({"frames": [[1, 2, 3, 4]]}),
+            "expected 5",
+        ),
+        (
+            "out of range",
+            json!({"frames": [fist[0], [1, 2, 3, 4, 1000]]}),
+            "frame 1",
+        ),
+        ("no frames", json!({"frames": []}), "frames"),
+        (
+            "unknown estimator",
+            json!({"frames": [fist[0]], "estimator": "nearest"}),
+            "unknown variant",
+        ),
+        (
+            "unknown field",
+            json!({"frames": [fist[0]], "rate": 75}),
+            "unknown field",
+        ),
+    ];
+    for (what, body, needle) in cases {
+        let resp = server.post(&path).json(&body).send().await.unwrap();
+        let p = expect_problem(resp, 400, "invalid_input").await;
+        let detail = p["detail"].as_str().unwrap();
+        assert!(
+            detail.contains(needle),
+            "{what}: detail {detail:?} lacks {needle:?}"
+        );
+    }
+    let resp = server
+        .post("/v1/calibrations/nobody/estimate")
+        .json(&json!({"frames": [fist[0]]}))
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 404, "not_found").await;
+}
+
+#[tokio::test]
+async fn operations_routes_and_metrics() {
+    let server = TestServer::start();
+    let health: Value = server
+        .get("/healthz")
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(health["status"], "ok");
+    let ready: Value = server
+        .get("/readyz")
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(ready["status"], "ready");
+    let resp = server.get("/no/such/route").send().await.unwrap();
+    expect_problem(resp, 404, "not_found").await;
+    let resp = server
+        .client
+        .patch(server.http("/v1/base-persons"))
+        .send()
+        .await
+        .unwrap();
+    expect_problem(resp, 405, "method_not_allowed").await;
+
+    let sessions: Value = server
+        .admin(Method::GET, "/v1/sessions")
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert!(
+        sessions["live"].is_array() && sessions["recent"].is_array(),
+        "{sessions}"
+    );
+
+    let text = server
+        .get("/metrics")
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    for name in [
+        "handfit_sessions_open",
+        "handfit_frames_estimated_total",
+        "handfit_estimate_latency_seconds_bucket",
+        "process_resident_memory_bytes",
+    ] {
+        assert!(text.contains(name), "metrics lack {name}:\n{text}");
+    }
+    assert!(
+        text.contains("handfit_errors_total{code=\"not_found\"} 1"),
+        "{text}"
+    );
+    let rss: f64 = text
+        .lines()
+        .find(|l| l.starts_with("process_resident_memory_bytes "))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|v| v.parse().ok())
+        .unwrap();
+    assert!(rss > 1e6, "resident memory {rss}");
+}
