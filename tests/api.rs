@@ -319,7 +319,9 @@ async fn body_over_the_limit_is_413() {
 #[tokio::test]
 async fn admin_writes_need_the_admin_token() {
     let server = TestServer::start();
-    let body = json!({ "recording": sim_recording("auth", 18.0, 5) });
+    // Small bodies: the server answers 401 before reading a body, and a large one would
+    // still be in flight when it closes the connection.
+    let body = json!({ "recording": { "name": "auth" } });
     let resp = server
         .post("/v1/base-persons")
         .json(&body)
@@ -395,7 +397,7 @@ async fn client_tokens_guard_client_endpoints() {
     let resp = server
         .post("/v1/base-persons")
         .bearer_auth("tok-one")
-        .json(&json!({ "recording": sim_recording("x", 18.0, 1) }))
+        .json(&json!({ "recording": { "name": "x" } }))
         .send()
         .await
         .unwrap();
@@ -467,7 +469,7 @@ async fn cors_allows_only_configured_origins() {
 #[tokio::test]
 async fn calibration_estimate_and_listing() {
     let server = TestServer::start();
-    let user = SimPerson::new(18.6, 77);
+    let user = SimPerson::new(18.6, 4242);
     let fist: Vec<Value> = user.fist(3, 1).iter().map(|f| sensors(&f.s)).collect();
 
     // No base persons, then one: a personalized calibration is refused.

@@ -66,7 +66,10 @@ async fn prepare(body: BasePersonBody) -> Result<(BasePerson, Option<FitDiagnost
             (fitted.0, Some(fitted.1))
         }
     };
-    JsonResponse::ok(&(&profile, &diagnostics)).checked()?;
+    JsonResponse::ok(&profile).checked()?;
+    if let Some(d) = &diagnostics {
+        JsonResponse::ok(d).checked()?;
+    }
     Ok((profile, diagnostics))
 }
 

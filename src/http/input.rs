@@ -1,13 +1,15 @@
 //! Bounds of what the API accepts, checked at the boundary so the estimation layer only
 //! sees values a real glove and hand can produce.
 //!
-//! Decisions (METHOD.md section 9 leaves "non-finite or out-of-range input" open); the
-//! bands are the estimation layer's recording bands, so a value accepted here is never
-//! refused later for range:
+//! Decisions (METHOD.md section 9 leaves "non-finite or out-of-range input" open):
 //! - Raw sensor values are the glove's 12-bit readings: `0..=4095`.
 //! - Normalized values are MCP-equivalent degrees (eq 2.6: 0 straight, 90 for the MCP
-//!   joint at a right angle): `-90..=270`. That covers a clenched fist of any glove and
-//!   refuses raw values sent by mistake as normalized ones (they run to 4095).
+//!   joint at a right angle). A user's frames (fist, streamed, estimated) may go past
+//!   what any base person recorded (the cubics clamp to their fitted range), so they
+//!   are allowed `-180..=360`: room for any glove, while raw values sent by mistake as
+//!   normalized ones (they run to 4095) and plainly wrong numbers are refused.
+//!   Recordings and profiles are held to the estimation layer's tighter recording band
+//!   (`Recording::validate`, `BasePerson::validate`) after these checks.
 //! - Joint angles (reference glove) lie in `-90..=180` degrees.
 //! - Hand sizes (wrist crease to middle fingertip) lie in `10..=30` cm.
 use super::error::ApiError;
@@ -16,8 +18,8 @@ use crate::store::LoadedCalibration;
 
 pub const RAW_MIN: f64 = 0.0;
 pub const RAW_MAX: f64 = 4095.0;
-pub const NORMALIZED_MIN: f64 = -90.0;
-pub const NORMALIZED_MAX: f64 = 270.0;
+pub const NORMALIZED_MIN: f64 = -180.0;
+pub const NORMALIZED_MAX: f64 = 360.0;
 pub const ANGLE_MIN: f64 = -90.0;
 pub const ANGLE_MAX: f64 = 180.0;
 pub const HAND_SIZE_MIN: f64 = 10.0;
@@ -173,7 +175,7 @@ mod tests {
         assert!(e.detail().contains("sensor 3"), "{}", e.detail());
         assert!(check_raw("f", &Sensors::repeat(4095.0)).is_ok());
         assert!(check_normalized("f", &Sensors::repeat(f64::NAN)).is_err());
-        assert!(check_normalized("f", &Sensors::repeat(-91.0)).is_err());
+        assert!(check_normalized("f", &Sensors::repeat(-181.0)).is_err());
     }
 
     #[test]

@@ -195,7 +195,7 @@ impl Drop for TestServer {
 /// A simulated base person's recording of the four candidate-2 motions as JSON.
 pub fn sim_recording(name: &str, hand_size_cm: f64, seed: u64) -> serde_json::Value {
     let person = handfit::sim::SimPerson::new(hand_size_cm, seed);
-    let rec = person.recording(name, &handfit::sim::CANDIDATE_2, 6, seed + 1);
+    let rec = person.recording(name, &handfit::sim::CANDIDATE_2, 6, seed + 900);
     serde_json::to_value(&rec).unwrap()
 }
 
