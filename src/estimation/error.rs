@@ -37,8 +37,72 @@ pub enum EstimationError {
 
 impl fmt::Display for EstimationError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        unimplemented!("filled in by the estimation work")
+        match self {
+            EstimationError::NotFinite { what } => write!(f, "{what} is not a finite number"),
+            EstimationError::OutOfRange {
+                what,
+                value,
+                min,
+                max,
+            } => write!(
+                f,
+                "{what} is {value}, outside the allowed range [{min}, {max}]"
+            ),
+            EstimationError::TooFewSamples { what, got, need } => {
+                write!(f, "{what}: got {got}, need at least {need}")
+            }
+            EstimationError::EqualHandSizes { a, b, hand_size_cm } => write!(
+                f,
+                "base persons {a:?} and {b:?} have the same hand size ({hand_size_cm} cm); \
+                 interpolating in hand size needs distinct sizes"
+            ),
+            EstimationError::InsufficientBasePersons { got, need } => write!(
+                f,
+                "a personalized model needs at least {need} base persons, got {got}"
+            ),
+            EstimationError::SingularCovariance { motion, point } => write!(
+                f,
+                "covariance of motion {motion:?} at point {point} is not positive definite, \
+                 even after regularization"
+            ),
+            EstimationError::MotionMismatch { detail } => {
+                write!(f, "motion sets do not match: {detail}")
+            }
+            EstimationError::Invalid { detail } => f.write_str(detail),
+        }
     }
 }
 
 impl std::error::Error for EstimationError {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn display_says_what_is_wrong() {
+        let e = EstimationError::OutOfRange {
+            what: "hand size".into(),
+            value: 42.0,
+            min: 10.0,
+            max: 30.0,
+        };
+        assert_eq!(
+            e.to_string(),
+            "hand size is 42, outside the allowed range [10, 30]"
+        );
+        let e = EstimationError::TooFewSamples {
+            what: "trials of motion \"tripod\"".into(),
+            got: 2,
+            need: 3,
+        };
+        assert_eq!(
+            e.to_string(),
+            "trials of motion \"tripod\": got 2, need at least 3"
+        );
+        let e = EstimationError::NotFinite {
+            what: "sensor 3".into(),
+        };
+        assert_eq!(e.to_string(), "sensor 3 is not a finite number");
+    }
+}

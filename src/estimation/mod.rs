@@ -15,6 +15,7 @@ pub mod estimator;
 pub mod fit;
 pub mod hand_size;
 pub mod normalization;
+pub mod numeric;
 pub mod object_shape;
 pub mod profile;
 pub mod recording;

@@ -1,5 +1,6 @@
 //! Recordings of a base person: the input of fitting (METHOD.md section 6).
-use super::{JointAngles, Sensors};
+use super::numeric::{ANGLE_BAND, HAND_SIZE_BAND, SENSOR_BAND, in_band};
+use super::{EstimationError, FINGERS, JOINTS, JointAngles, Sensors};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -29,9 +30,98 @@ pub struct Recording {
     pub motions: BTreeMap<String, Vec<Trial>>,
 }
 
+/// Fewest trials per motion: the per-point covariance needs repeated trials, and
+/// fewer than 3 gives a covariance of rank 1 at most.
+pub const MIN_TRIALS: usize = 3;
+/// Fewest frames per trial: a cut from start to completion with fewer cannot be
+/// resampled to a believable curve.
+pub const MIN_FRAMES: usize = 4;
+
 impl Recording {
     /// Checks every number is finite and in range, and the shape is fit to use.
-    pub fn validate(&self) -> Result<(), super::EstimationError> {
-        unimplemented!()
+    ///
+    /// Rules: name non-empty; hand size in [10, 30] cm; at least one fist frame; at least
+    /// one motion, each named, with at least [`MIN_TRIALS`] trials of at least
+    /// [`MIN_FRAMES`] frames; normalized sensor values within [-90, 270] MCP-equivalent
+    /// degrees and joint angles within [-90, 180] degrees. The two gloves' frames are
+    /// taken as already time-aligned (each frame pairs a sensor vector with the
+    /// reference angles of the same instant) and evenly spaced in time: aligning the
+    /// two devices' clocks is the recorder's job, not the method's (METHOD.md section 9).
+    pub fn validate(&self) -> Result<(), EstimationError> {
+        if self.name.trim().is_empty() {
+            return Err(EstimationError::Invalid {
+                detail: "recording name is empty".into(),
+            });
+        }
+        in_band(|| "hand_size_cm".into(), self.hand_size_cm, HAND_SIZE_BAND)?;
+        if self.fist.is_empty() {
+            return Err(EstimationError::TooFewSamples {
+                what: "fist frames".into(),
+                got: 0,
+                need: 1,
+            });
+        }
+        for (k, s) in self.fist.iter().enumerate() {
+            check_sensors(|i| format!("fist frame {k} sensor {i}"), s)?;
+        }
+        if self.motions.is_empty() {
+            return Err(EstimationError::TooFewSamples {
+                what: "motions".into(),
+                got: 0,
+                need: 1,
+            });
+        }
+        for (name, trials) in &self.motions {
+            if name.trim().is_empty() {
+                return Err(EstimationError::Invalid {
+                    detail: "a motion name is empty".into(),
+                });
+            }
+            if trials.len() < MIN_TRIALS {
+                return Err(EstimationError::TooFewSamples {
+                    what: format!("trials of motion {name:?}"),
+                    got: trials.len(),
+                    need: MIN_TRIALS,
+                });
+            }
+            for (t, trial) in trials.iter().enumerate() {
+                if trial.0.len() < MIN_FRAMES {
+                    return Err(EstimationError::TooFewSamples {
+                        what: format!("frames of motion {name:?} trial {t}"),
+                        got: trial.0.len(),
+                        need: MIN_FRAMES,
+                    });
+                }
+                for (k, fr) in trial.0.iter().enumerate() {
+                    check_sensors(
+                        |i| format!("motion {name:?} trial {t} frame {k} sensor {i}"),
+                        &fr.s,
+                    )?;
+                    for i in 0..FINGERS {
+                        for j in 0..JOINTS {
+                            in_band(
+                                || {
+                                    format!(
+                                        "motion {name:?} trial {t} frame {k} angle of finger {} joint {}",
+                                        i + 1,
+                                        j + 1
+                                    )
+                                },
+                                fr.angles[(i, j)],
+                                ANGLE_BAND,
+                            )?;
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
     }
+}
+
+fn check_sensors(what: impl Fn(usize) -> String, s: &Sensors) -> Result<(), EstimationError> {
+    for i in 0..FINGERS {
+        in_band(|| what(i + 1), s[i], SENSOR_BAND)?;
+    }
+    Ok(())
 }

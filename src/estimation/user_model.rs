@@ -1,7 +1,38 @@
 //! The user model (eqs 3.5-3.9, 3.17, erratum corrected) and the fixed baseline.
-use super::{BasePerson, EstimationError, HandSizeModel, MotionProfile, Sensors};
+//!
+//! Rules this module decides (METHOD.md section 9):
+//! - **Which two base persons.** The two adjacent in hand size that bracket the user's
+//!   estimated hand size `h_u`; outside the base range, the two at that end (the formula
+//!   then extrapolates, and `extrapolated` is set).
+//! - **Extrapolation bound.** Beyond the base range the model is built at most
+//!   `min(MAX_EXTRAPOLATION_CM, h_A - h_B)` past the nearest end (2 cm, or one spacing
+//!   of the end pair when they are closer than that): the hand size used for the
+//!   weights is clamped to that band. `hand_size_cm` still reports the estimate, and
+//!   the weights in `base_persons` show where the model really sits.
+//! - **Equal hand sizes.** Base persons whose hand sizes differ by less than
+//!   [`MIN_HAND_SIZE_GAP_CM`] are refused with `EqualHandSizes` (eq 3.5 divides by
+//!   `h_A - h_B`).
+//! - **Fewer than two base persons**: `InsufficientBasePersons`.
+//! - **Motion sets.** The model holds the motions common to all base persons (the
+//!   covariances of eq 3.17 are averaged over all of them); none in common is
+//!   `MotionMismatch`.
+//! - **Estimated hand size** outside [10, 30] cm (a fist that is no fist) is refused.
+//! - **Cubic ranges** are interpolated like the coefficients; if extrapolation leaves a
+//!   range empty, the union of the two bases' ranges is used instead.
+//! - **`n_trials`** of a user motion is the smallest over the bases averaged.
+use super::numeric::{HAND_SIZE_BAND, LIVE_SENSOR_LIMIT, SENSOR_BAND, in_band};
+use super::{
+    BasePerson, Covariance, Cubic, EstimationError, FINGERS, FingerCubics, HandSizeModel,
+    MotionProfile, N_POINTS, PointStats, Sensors,
+};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+
+/// Furthest a model is extrapolated beyond the base persons' hand-size range, cm.
+pub const MAX_EXTRAPOLATION_CM: f64 = 2.0;
+/// Closest two base persons' hand sizes may be, cm (a tenth of a millimetre: below it
+/// eq 3.5 divides by what is measurement noise).
+pub const MIN_HAND_SIZE_GAP_CM: f64 = 0.01;
 
 /// A base person used by a user model, by its index in the slice given.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -21,21 +52,221 @@ pub struct UserModel {
     pub motions: BTreeMap<String, MotionProfile>,
 }
 
+impl UserModel {
+    /// Checks a model received from outside (stored or sent as JSON).
+    pub fn validate(&self) -> Result<(), EstimationError> {
+        in_band(|| "hand_size_cm".into(), self.hand_size_cm, HAND_SIZE_BAND)?;
+        for (k, w) in self.base_persons.iter().enumerate() {
+            super::numeric::finite(|| format!("base person {k} weight"), w.weight)?;
+            super::numeric::finite(|| format!("base person {k} hand size"), w.hand_size_cm)?;
+        }
+        if self.motions.is_empty() {
+            return Err(EstimationError::TooFewSamples {
+                what: "motions of the user model".into(),
+                got: 0,
+                need: 1,
+            });
+        }
+        for (name, m) in &self.motions {
+            m.validate(name, (-LIVE_SENSOR_LIMIT, LIVE_SENSOR_LIMIT))?;
+        }
+        Ok(())
+    }
+}
+
 /// Hand size from the fist, the two nearest base persons, interpolation in hand size.
 pub fn personalized_model(
     bases: &[BasePerson],
     hand_size: &HandSizeModel,
     fist: &[Sensors],
 ) -> Result<UserModel, EstimationError> {
-    unimplemented!()
+    let h_u = estimate_hand_size(hand_size, fist)?;
+    interpolate_model(bases, h_u)
+}
+
+/// The user model at hand size `h_u` (eqs 3.5-3.9, 3.17), with the rules of this
+/// module's header.
+pub fn interpolate_model(bases: &[BasePerson], h_u: f64) -> Result<UserModel, EstimationError> {
+    if bases.len() < 2 {
+        return Err(EstimationError::InsufficientBasePersons {
+            got: bases.len(),
+            need: 2,
+        });
+    }
+    in_band(|| "user hand size (cm)".into(), h_u, HAND_SIZE_BAND)?;
+    for b in bases {
+        b.validate()?;
+    }
+    let common: Vec<&String> = bases[0]
+        .motions
+        .keys()
+        .filter(|name| bases.iter().all(|b| b.motions.contains_key(*name)))
+        .collect();
+    if common.is_empty() {
+        return Err(EstimationError::MotionMismatch {
+            detail: "the base persons have no motion in common".into(),
+        });
+    }
+    let mut order: Vec<usize> = (0..bases.len()).collect();
+    order.sort_by(|&x, &y| bases[x].hand_size_cm.total_cmp(&bases[y].hand_size_cm));
+    for w in order.windows(2) {
+        let (lo, hi) = (&bases[w[0]], &bases[w[1]]);
+        if hi.hand_size_cm - lo.hand_size_cm < MIN_HAND_SIZE_GAP_CM {
+            return Err(EstimationError::EqualHandSizes {
+                a: hi.name.clone(),
+                b: lo.name.clone(),
+                hand_size_cm: hi.hand_size_cm,
+            });
+        }
+    }
+    let last = order.len() - 1;
+    let h_min = bases[order[0]].hand_size_cm;
+    let h_max = bases[order[last]].hand_size_cm;
+    let extrapolated = h_u < h_min || h_u > h_max;
+    // B below A in hand size (h_A > h_B).
+    let k = if h_u <= h_min {
+        0
+    } else if h_u >= h_max {
+        last - 1
+    } else {
+        (0..last)
+            .find(|&k| bases[order[k + 1]].hand_size_cm >= h_u)
+            .unwrap_or(last - 1)
+    };
+    let (ib, ia) = (order[k], order[k + 1]);
+    let (a, b) = (&bases[ia], &bases[ib]);
+    let (h_a, h_b) = (a.hand_size_cm, b.hand_size_cm);
+    let limit = MAX_EXTRAPOLATION_CM.min(h_a - h_b);
+    let h_eff = h_u.clamp(h_min - limit, h_max + limit);
+    // Erratum-corrected eqs 3.5-3.9: X_u = ((h_u - h_B) X_A + (h_A - h_u) X_B) / (h_A - h_B).
+    let w_a = (h_eff - h_b) / (h_a - h_b);
+    let w_b = (h_a - h_eff) / (h_a - h_b);
+    let mut motions = BTreeMap::new();
+    for name in common {
+        let (ma, mb) = (&a.motions[name], &b.motions[name]);
+        let fingers: [[Cubic; 2]; FINGERS] = std::array::from_fn(|i| {
+            std::array::from_fn(|j| {
+                mix_cubic(&ma.cubics.fingers[i][j], &mb.cubics.fingers[i][j], w_a, w_b)
+            })
+        });
+        let mut points = Vec::with_capacity(N_POINTS);
+        for n in 0..N_POINTS {
+            // eq 3.9: sample means interpolated.
+            let mean: Sensors = ma.points[n].mean * w_a + mb.points[n].mean * w_b;
+            // eq 3.17: covariance averaged over all K base persons.
+            let cov = bases
+                .iter()
+                .map(|p| p.motions[name].points[n].cov)
+                .sum::<Covariance>()
+                / bases.len() as f64;
+            points.push(PointStats { mean, cov });
+        }
+        let n_trials = bases
+            .iter()
+            .map(|p| p.motions[name].n_trials)
+            .min()
+            .unwrap_or(0);
+        motions.insert(
+            name.clone(),
+            MotionProfile {
+                cubics: FingerCubics { fingers },
+                points,
+                n_trials,
+            },
+        );
+    }
+    Ok(UserModel {
+        hand_size_cm: h_u,
+        base_persons: vec![
+            BaseWeight {
+                index: ia,
+                hand_size_cm: h_a,
+                weight: w_a,
+            },
+            BaseWeight {
+                index: ib,
+                hand_size_cm: h_b,
+                weight: w_b,
+            },
+        ],
+        extrapolated,
+        motions,
+    })
+}
+
+/// eqs 3.5-3.8 per coefficient, and the fitted range alike.
+fn mix_cubic(a: &Cubic, b: &Cubic, w_a: f64, w_b: f64) -> Cubic {
+    let coeffs = std::array::from_fn(|k| w_a * a.coeffs[k] + w_b * b.coeffs[k]);
+    let lo = w_a * a.range[0] + w_b * b.range[0];
+    let hi = w_a * a.range[1] + w_b * b.range[1];
+    let range = if lo < hi {
+        [lo, hi]
+    } else {
+        [a.range[0].min(b.range[0]), a.range[1].max(b.range[1])]
+    };
+    Cubic { coeffs, range }
 }
 
 /// One base person unchanged (the thesis's system 2).
+///
+/// The hand size reported is estimated from `fist` when a hand-size model is given
+/// (the fist must then hold at least one frame), else the base person's own.
 pub fn fixed_model(
     bases: &[BasePerson],
     index: usize,
     hand_size: Option<&HandSizeModel>,
     fist: &[Sensors],
 ) -> Result<UserModel, EstimationError> {
-    unimplemented!()
+    let Some(base) = bases.get(index) else {
+        return Err(EstimationError::OutOfRange {
+            what: "base person index".into(),
+            value: index as f64,
+            min: 0.0,
+            max: bases.len() as f64 - 1.0,
+        });
+    };
+    base.validate()?;
+    let hand_size_cm = match hand_size {
+        Some(m) => estimate_hand_size(m, fist)?,
+        None => base.hand_size_cm,
+    };
+    Ok(UserModel {
+        hand_size_cm,
+        base_persons: vec![BaseWeight {
+            index,
+            hand_size_cm: base.hand_size_cm,
+            weight: 1.0,
+        }],
+        extrapolated: false,
+        motions: base.motions.clone(),
+    })
+}
+
+/// eq 3.1 on the mean of the fist frames; the result must be a believable hand size.
+pub fn estimate_hand_size(m: &HandSizeModel, fist: &[Sensors]) -> Result<f64, EstimationError> {
+    if fist.is_empty() {
+        return Err(EstimationError::TooFewSamples {
+            what: "fist frames".into(),
+            got: 0,
+            need: 1,
+        });
+    }
+    m.validate()?;
+    for (k, s) in fist.iter().enumerate() {
+        for i in 0..FINGERS {
+            in_band(
+                || format!("fist frame {k} sensor {}", i + 1),
+                s[i],
+                SENSOR_BAND,
+            )?;
+        }
+    }
+    let mean = fist.iter().sum::<Sensors>() / fist.len() as f64;
+    let h = m.predict(mean.sum());
+    in_band(
+        || "hand size estimated from the fist (cm)".into(),
+        h,
+        HAND_SIZE_BAND,
+    )?;
+    Ok(h)
 }
