@@ -185,3 +185,52 @@ pub fn covariance_test(
         motions,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hand_computed_statistic() {
+        // S_A = 2I, S_B = I, n = 10 each: S_AB = 1.5 I (eq 3.13),
+        // -2 ln V = 18 * 5 ln 1.5 - 9 * 5 ln 2 (eq 3.14),
+        // b = 1 - (1/9 + 1/9 - 1/18) * 64 / 36 = 1 - 16/54 (eq 3.15).
+        let r = box_m(
+            &(Covariance::identity() * 2.0),
+            10,
+            &Covariance::identity(),
+            10,
+        )
+        .unwrap();
+        let m = 90.0 * 1.5f64.ln() - 45.0 * 2.0f64.ln();
+        assert!((r.m - m).abs() < 1e-12);
+        assert!((r.b - (1.0 - 16.0 / 54.0)).abs() < 1e-12);
+        assert!((r.chi2 - r.b * m).abs() < 1e-12);
+        assert_eq!(r.df, 15);
+        let want_p = chi_squared().sf(r.b * m);
+        assert!((r.p_value - want_p).abs() < 1e-15);
+        // Identical covariances: statistic 0, p-value 1.
+        let c = Covariance::from_fn(|i, j| if i == j { 2.0 } else { 0.3 });
+        let r = box_m(&c, 12, &c, 8).unwrap();
+        assert!(r.chi2.abs() < 1e-9 && (r.p_value - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn refuses_small_groups_and_singular_matrices() {
+        let i = Covariance::identity();
+        assert!(matches!(
+            box_m(&i, 5, &i, 10),
+            Err(EstimationError::TooFewSamples { need: 6, .. })
+        ));
+        assert!(matches!(
+            box_m(&Covariance::zeros(), 10, &i, 10),
+            Err(EstimationError::Invalid { .. })
+        ));
+        let mut nan = i;
+        nan[(1, 1)] = f64::NAN;
+        assert!(matches!(
+            box_m(&i, 10, &nan, 10),
+            Err(EstimationError::NotFinite { .. })
+        ));
+    }
+}
