@@ -154,8 +154,8 @@ mod tests {
         // θ = 2 S³ - S + 5 through S = 0, 1, 2, 3: 5, 6, 19, 56.
         let (c, d) = Cubic::fit(&[0.0, 1.0, 2.0, 3.0], &[5.0, 6.0, 19.0, 56.0]).unwrap();
         let want = [2.0, 0.0, -1.0, 5.0];
-        for k in 0..4 {
-            assert!((c.coeffs[k] - want[k]).abs() < 1e-9, "{:?}", c.coeffs);
+        for (got, want) in c.coeffs.iter().zip(want) {
+            assert!((got - want).abs() < 1e-9, "{:?}", c.coeffs);
         }
         assert_eq!(c.range, [0.0, 3.0]);
         assert!(d.rms_deg < 1e-9);
@@ -225,8 +225,8 @@ mod tests {
                 prop_assert!((c.eval(x) - truth.eval(x)).abs() < 1e-7);
             }
             let scale: [f64; 4] = [1e-4, 1e-2, 2.0, 50.0];
-            for k in 0..4 {
-                prop_assert!((c.coeffs[k] - truth.coeffs[k]).abs() < 1e-7 * scale[k].max(1.0),
+            for (k, sc) in scale.iter().enumerate() {
+                prop_assert!((c.coeffs[k] - truth.coeffs[k]).abs() < 1e-7 * sc.max(1.0),
                     "coefficient {} {} vs {}", k, c.coeffs[k], truth.coeffs[k]);
             }
         }

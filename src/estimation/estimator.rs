@@ -197,11 +197,7 @@ impl Model {
         for (m, r) in self.motions.iter().zip(ratios.iter_mut()) {
             let mut best = f64::INFINITY;
             for p in &m.points {
-                let mut acc = 0.0;
-                for i in 0..5 {
-                    let d = s[i] - p.mean[i];
-                    acc += d * d;
-                }
+                let acc: f64 = s.iter().zip(&p.mean).map(|(a, b)| (a - b) * (a - b)).sum();
                 best = best.min(acc);
             }
             *r = best.sqrt();

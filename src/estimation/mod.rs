@@ -6,6 +6,43 @@
 //! Box's M test. It does no I/O, no async and no logging, and depends on `nalgebra`
 //! and `serde` only (plus `statrs` for the chi-square distribution). Everything that
 //! can go wrong is an [`EstimationError`].
+//!
+//! # Decisions
+//!
+//! What METHOD.md section 9 leaves open, and where each rule is made:
+//! - **Equal hand sizes** of base persons (eq 3.5 divides by `h_A - h_B`): refused with
+//!   `EqualHandSizes` when two differ by less than 0.01 cm ([`user_model`]).
+//! - **Fewer than two base persons**: `InsufficientBasePersons` ([`user_model`]).
+//! - **Which two base persons**: the adjacent pair that brackets the estimated hand
+//!   size; outside the range, the two at that end ([`user_model`]).
+//! - **Far extrapolation**: the model is built at most `min(2 cm, h_A - h_B)` beyond the
+//!   base range, the hand size used for the weights clamped to that band;
+//!   `extrapolated` is set whenever the estimate is outside the range
+//!   ([`user_model`]). Estimated hand sizes outside [10, 30] cm are refused.
+//! - **Motion sets** of base persons: the motions common to all; none is
+//!   `MotionMismatch` ([`user_model`]); Box's M tests the shared ones ([`box_m`]).
+//! - **(Near-)singular covariances**: eigenvalues floored at
+//!   `1e-3 · trace / 5 + 1e-4` by adding a multiple of `I`, at fitting time (stored) and
+//!   again when a model is prepared ([`profile::regularize_covariance`], [`estimator`]).
+//!   Box's M needs at least 6 trials per group ([`box_m`]).
+//! - **Cubic outside its fitted range**: the input is clamped to the stored range
+//!   ([`cubic`]); interpolated ranges that come out empty fall back to the union of
+//!   the two bases' ranges ([`user_model`]).
+//! - **Non-finite or out-of-range input**: recordings hold normalized sensors within
+//!   [-90, 270] MCP-equivalent degrees, angles within [-90, 180] degrees and hand sizes
+//!   within [10, 30] cm ([`recording`], [`numeric`]); profiles are checked on the way in
+//!   ([`profile`], [`wire`]); live frames must be finite and within ±10 000
+//!   ([`estimator`]). Everything else is a typed error, never a panic or NaN.
+//! - **Fit minimums**: at least 3 trials per motion, 4 frames per trial, 1 fist frame,
+//!   1 motion; a cubic needs 4 distinct sensor values ([`recording`], [`cubic`]); a
+//!   finger whose raw values do not change cannot be normalized ([`normalization`]).
+//! - **Left hands**: the same method, mirrored; sensors and angles are always given
+//!   thumb first, so a left glove only needs its own normalization ([`normalization`]).
+//! - **Time alignment** of the two gloves: frames come aligned (each pairs the sensor
+//!   values and the reference angles of one instant) and evenly spaced; trials are cut
+//!   from start to completion before they are given here ([`recording`], [`fit`]).
+//! - **Euclidean ties**: both nearest distances zero gives 0.5 each; a one-motion model
+//!   gives ratio 1 ([`estimator`]).
 
 pub mod box_m;
 pub mod correlation;
@@ -23,17 +60,21 @@ pub mod user_model;
 pub mod wire;
 
 pub use box_m::{BoxMResult, CovarianceTest, MotionCovarianceTest, box_m, covariance_test};
+pub use correlation::{CorrelationModel, Linear};
 pub use cubic::Cubic;
 pub use error::EstimationError;
 pub use estimator::{Estimate, EstimatorKind, Model};
 pub use fit::fit_base_person;
 pub use hand_size::{HandSizeModel, HandSizePoint};
 pub use normalization::Normalization;
+pub use object_shape::{BasicGrasp, GraspLines, ObjectDims, ObjectShapeModel};
 pub use profile::{
     BasePerson, FingerCubics, FitDiagnostics, MotionDiagnostics, MotionProfile, PointStats,
 };
 pub use recording::{Frame, Recording, Trial};
-pub use user_model::{BaseWeight, UserModel, fixed_model, personalized_model};
+pub use user_model::{
+    BaseWeight, UserModel, estimate_hand_size, fixed_model, interpolate_model, personalized_model,
+};
 
 use nalgebra::{Matrix5, Matrix5x3, Vector5};
 
