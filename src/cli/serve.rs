@@ -110,6 +110,7 @@ impl ServeArgs {
 pub async fn run(args: ServeArgs) -> Result<(), CliError> {
     init_logging(args.log_format);
     let (config, generated) = args.into_config()?;
+    let shutdown = crate::app::shutdown_signal();
     if generated {
         tracing::warn!(
             admin_token = %config.admin_token,
@@ -128,6 +129,6 @@ pub async fn run(args: ServeArgs) -> Result<(), CliError> {
         out.flush()?;
     }
     tracing::info!(%addr, "listening");
-    crate::app::run(state, listener, crate::app::shutdown_signal()).await?;
+    crate::app::run(state, listener, shutdown).await?;
     Ok(())
 }

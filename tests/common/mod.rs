@@ -261,3 +261,36 @@ impl TestServer {
         body["id"].as_str().unwrap().to_string()
     }
 }
+
+/// A fitted profile written by formula (no simulator): two motions whose sample means
+/// run from an open hand to `scale` times a fist that grows with hand size, unit
+/// covariances, cubics that map a sensor straight to degrees.
+pub fn formula_profile(name: &str, hand_size_cm: f64) -> serde_json::Value {
+    let fist: Vec<f64> = (0..5).map(|i| 8.0 * hand_size_cm + 5.0 * i as f64).collect();
+    let cubic = serde_json::json!({ "coeffs": [0.0, 0.0, 0.8, 1.0], "range": [0.0, 250.0] });
+    let finger = serde_json::json!([cubic, cubic]);
+    let cov: Vec<Vec<f64>> = (0..5)
+        .map(|i| (0..5).map(|j| if i == j { 4.0 } else { 0.5 }).collect())
+        .collect();
+    let motion = |scale: f64| {
+        let points: Vec<serde_json::Value> = (0..25)
+            .map(|n| {
+                let t = n as f64 / 24.0;
+                let mean: Vec<f64> = fist.iter().map(|f| f * scale * t).collect();
+                serde_json::json!({ "mean": mean, "cov": cov })
+            })
+            .collect();
+        serde_json::json!({
+            "cubics": { "fingers": [finger, finger, finger, finger, finger] },
+            "points": points,
+            "n_trials": 6,
+        })
+    };
+    serde_json::json!({
+        "name": name,
+        "hand_size_cm": hand_size_cm,
+        "fist": fist,
+        "fist_total": fist.iter().sum::<f64>(),
+        "motions": { "standard": motion(1.0), "tripod": motion(0.6) },
+    })
+}
