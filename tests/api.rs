@@ -4,13 +4,31 @@
 
 mod common;
 
-use common::{TestServer, assert_no_null, expect_problem, sim_recording};
-use handfit::sim::SimPerson;
+use common::{TestServer, assert_no_null, expect_problem, formula_profile, sim_recording};
 use reqwest::Method;
 use serde_json::{Value, json};
 
-fn sensors(v: &handfit::estimation::Sensors) -> Value {
-    json!(v.iter().copied().collect::<Vec<f64>>())
+/// A fist of the formula profiles' shape for a hand of `h` cm (normalized units).
+fn fist(h: f64) -> Vec<Value> {
+    vec![json!(
+        (0..5)
+            .map(|i| 8.0 * h + 5.0 * i as f64)
+            .collect::<Vec<f64>>()
+    )]
+}
+
+/// Uploads a formula profile; returns its id.
+async fn upload_profile(server: &TestServer, name: &str, h: f64) -> String {
+    let resp = server
+        .admin(Method::POST, "/v1/base-persons")
+        .json(&json!({ "profile": formula_profile(name, h) }))
+        .send()
+        .await
+        .unwrap();
+    let status = resp.status();
+    let body: Value = resp.json().await.unwrap();
+    assert_eq!(status, 201, "{body}");
+    body["id"].as_str().unwrap().to_string()
 }
 
 async fn base_count(server: &TestServer) -> usize {
@@ -305,14 +323,35 @@ async fn bad_base_person_bodies_are_refused() {
 
 #[tokio::test]
 async fn body_over_the_limit_is_413() {
+    use std::io::{Read, Write};
     let server = TestServer::start();
-    // 9 MiB of valid JSON, over the default 8 MiB.
-    let big = format!(
-        "{{\"recording\": {{\"name\": \"{}\"}}}}",
-        "x".repeat(9 * 1024 * 1024)
+    // Announce 9 MiB, over the default 8 MiB: the answer comes before the body is read
+    // (a client sending it all would meet a closed connection).
+    let addr = server.url.trim_start_matches("http://").to_string();
+    let mut stream = std::net::TcpStream::connect(&addr).unwrap();
+    let head = format!(
+        "POST /v1/base-persons HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer {}\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{{\"recording\": ",
+        server.admin_token,
+        9 * 1024 * 1024
     );
-    let resp = post_base_raw(&server, big).await;
-    expect_problem(resp, 413, "payload_too_large").await;
+    stream.write_all(head.as_bytes()).unwrap();
+    stream
+        .set_read_timeout(Some(std::time::Duration::from_secs(10)))
+        .unwrap();
+    let mut answer = Vec::new();
+    let mut buf = [0u8; 4096];
+    while !String::from_utf8_lossy(&answer).contains("}") {
+        match stream.read(&mut buf) {
+            Ok(0) | Err(_) => break,
+            Ok(n) => answer.extend_from_slice(&buf[..n]),
+        }
+    }
+    let text = String::from_utf8_lossy(&answer).to_string();
+    assert!(text.starts_with("HTTP/1.1 413"), "{text}");
+    assert!(text.to_ascii_lowercase().contains("content-type: application/problem+json"), "{text}");
+    let body: Value = serde_json::from_str(text.split("\r\n\r\n").nth(1).unwrap()).unwrap();
+    assert_eq!(body["code"], "payload_too_large");
+    assert!(body["detail"].as_str().unwrap().contains("8388608"), "{body}");
     assert_eq!(base_count(&server).await, 0);
 }
 
@@ -469,8 +508,7 @@ async fn cors_allows_only_configured_origins() {
 #[tokio::test]
 async fn calibration_estimate_and_listing() {
     let server = TestServer::start();
-    let user = SimPerson::new(18.6, 4242);
-    let fist: Vec<Value> = user.fist(3, 1).iter().map(|f| sensors(&f.s)).collect();
+    let fist = fist(18.6);
 
     // No base persons, then one: a personalized calibration is refused.
     let body = json!({ "user": "u1", "fist": fist, "mode": "personalized" });
@@ -481,7 +519,7 @@ async fn calibration_estimate_and_listing() {
         .await
         .unwrap();
     expect_problem(resp, 409, "insufficient_base_persons").await;
-    let a = server.upload_base("cal-a", 17.0, 100).await;
+    let a = upload_profile(&server, "cal-a", 17.0).await;
     let resp = server
         .post("/v1/calibrations")
         .json(&body)
@@ -492,8 +530,8 @@ async fn calibration_estimate_and_listing() {
     let resp = server.get("/v1/hand-size-model").send().await.unwrap();
     expect_problem(resp, 409, "insufficient_base_persons").await;
 
-    let b = server.upload_base("cal-b", 18.1, 101).await;
-    let c = server.upload_base("cal-c", 20.5, 102).await;
+    let b = upload_profile(&server, "cal-b", 18.1).await;
+    let c = upload_profile(&server, "cal-c", 20.5).await;
     let ids = [a.clone(), b.clone(), c.clone()];
 
     let hsm: Value = server
@@ -602,10 +640,8 @@ async fn calibration_estimate_and_listing() {
     expect_problem(resp, 404, "not_found").await;
 
     // Estimates: one per frame, in order, both estimators, no nulls.
-    let frames: Vec<Value> = user
-        .trial("tripod", 3)
-        .iter()
-        .map(|f| sensors(&f.s))
+    let frames: Vec<Value> = (0..10)
+        .map(|k| json!((0..5).map(|i| 12.0 * k as f64 + i as f64).collect::<Vec<f64>>()))
         .collect();
     for estimator in ["likelihood", "euclidean"] {
         let resp = server
@@ -624,7 +660,7 @@ async fn calibration_estimate_and_listing() {
             assert_eq!(rows.len(), 5);
             assert!(rows.iter().all(|r| r.as_array().unwrap().len() == 3));
             let ratios = e["ratios"].as_object().unwrap();
-            assert_eq!(ratios.len(), 4, "{e}");
+            assert_eq!(ratios.len(), 2, "{e}");
             let sum: f64 = ratios.values().map(|r| r.as_f64().unwrap()).sum();
             assert!((sum - 1.0).abs() < 1e-6, "ratios sum to {sum}");
         }
@@ -687,11 +723,10 @@ async fn calibration_estimate_and_listing() {
 #[tokio::test]
 async fn bad_calibration_and_estimate_bodies_are_refused() {
     let server = TestServer::start();
-    server.upload_base("bad-cal-a", 17.0, 200).await;
-    server.upload_base("bad-cal-b", 20.0, 201).await;
-    let user = SimPerson::new(18.6, 78);
-    let fist: Vec<Value> = user.fist(2, 1).iter().map(|f| sensors(&f.s)).collect();
-    let raw_fist: Vec<Value> = user.fist(2, 1).iter().map(|f| sensors(&f.raw)).collect();
+    upload_profile(&server, "bad-cal-a", 17.0).await;
+    upload_profile(&server, "bad-cal-b", 20.0).await;
+    let fist = fist(18.6);
+    let raw_fist = json!([[1000, 1100, 1200, 1300, 1400]]);
     let ok = json!({ "user": "bad", "fist": fist });
     let cases: Vec<(&str, String, &str)> = vec![
         ("malformed JSON", "{\"user\": \"bad\", \"fist\": [[1,2".into(), "JSON"),

@@ -12,7 +12,11 @@ use std::io::{Read, Write};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-async fn post_profile(server: &TestServer, name: &str, h: f64) -> reqwest::Result<reqwest::Response> {
+async fn post_profile(
+    server: &TestServer,
+    name: &str,
+    h: f64,
+) -> reqwest::Result<reqwest::Response> {
     server
         .admin(Method::POST, "/v1/base-persons")
         .json(&json!({ "profile": formula_profile(name, h) }))
@@ -21,7 +25,9 @@ async fn post_profile(server: &TestServer, name: &str, h: f64) -> reqwest::Resul
 }
 
 fn fist(h: f64) -> Value {
-    json!([(0..5).map(|i| 8.0 * h + 5.0 * i as f64).collect::<Vec<f64>>()])
+    json!([(0..5)
+        .map(|i| 8.0 * h + 5.0 * i as f64)
+        .collect::<Vec<f64>>()])
 }
 
 async fn get_json(server: &TestServer, path: &str) -> Value {
@@ -39,13 +45,18 @@ async fn restart_keeps_base_persons_and_calibrations() {
     }
     let mut bases = Vec::new();
     for (i, h) in [16.5, 18.0, 19.5].into_iter().enumerate() {
-        let resp = post_profile(&server, &format!("restart-{i}"), h).await.unwrap();
+        let resp = post_profile(&server, &format!("restart-{i}"), h)
+            .await
+            .unwrap();
         assert_eq!(resp.status(), 201, "{}", resp.text().await.unwrap());
         let body: Value = resp.json().await.unwrap();
         bases.push(body["id"].as_str().unwrap().to_string());
     }
     let mut cals = Vec::new();
-    for (user, mode) in [("r1", json!("personalized")), ("r2", json!({ "fixed": bases[1] }))] {
+    for (user, mode) in [
+        ("r1", json!("personalized")),
+        ("r2", json!({ "fixed": bases[1] })),
+    ] {
         let resp = server
             .post("/v1/calibrations")
             .json(&json!({ "user": user, "fist": fist(17.2), "mode": mode }))
@@ -69,7 +80,12 @@ async fn restart_keeps_base_persons_and_calibrations() {
             .json(&json!({ "frames": [[60.0, 70.0, 80.0, 90.0, 100.0]] }))
             .send()
     };
-    let est_before: Value = estimate(&server, &cals[0]).await.unwrap().json().await.unwrap();
+    let est_before: Value = estimate(&server, &cals[0])
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
 
     server.restart();
     // The old process's pooled keep-alive connections died with it.
@@ -83,7 +99,12 @@ async fn restart_keeps_base_persons_and_calibrations() {
         after.push(get_json(&server, &format!("/v1/calibrations/{id}")).await);
     }
     assert_eq!(before, after);
-    let est_after: Value = estimate(&server, &cals[0]).await.unwrap().json().await.unwrap();
+    let est_after: Value = estimate(&server, &cals[0])
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
     assert_eq!(est_before, est_after);
     let list = get_json(&server, "/v1/base-persons").await;
     assert_eq!(list["base_persons"].as_array().unwrap().len(), 3);
@@ -150,7 +171,11 @@ async fn sigkill_during_writes_loses_no_acknowledged_write() {
         w.await.unwrap();
     }
     let acked = acked.lock().unwrap().clone();
-    assert!(acked.len() > 20, "only {} writes acknowledged before the kill", acked.len());
+    assert!(
+        acked.len() > 20,
+        "only {} writes acknowledged before the kill",
+        acked.len()
+    );
 
     // The file is sound.
     let db = format!("sqlite://{}", server.database_path().display());
@@ -167,14 +192,25 @@ async fn sigkill_during_writes_loses_no_acknowledged_write() {
     // The old process's pooled keep-alive connections died with it.
     server.client = reqwest::Client::new();
     for (kind, id) in &acked {
-        let resp = server.get(&format!("/v1/{kind}/{id}")).send().await.unwrap();
+        let resp = server
+            .get(&format!("/v1/{kind}/{id}"))
+            .send()
+            .await
+            .unwrap();
         assert_eq!(resp.status(), 200, "acknowledged {kind} {id} lost");
     }
 }
 
 fn start_fails(database_url: &str) -> String {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_handfit"))
-        .args(["serve", "--addr", "127.0.0.1:0", "--no-default-profiles", "--admin-token", "t"])
+        .args([
+            "serve",
+            "--addr",
+            "127.0.0.1:0",
+            "--no-default-profiles",
+            "--admin-token",
+            "t",
+        ])
         .args(["--database-url", database_url])
         .env("RUST_LOG", "warn")
         .output()
@@ -208,7 +244,9 @@ fn a_half_request_head_is_closed_within_10_s() {
     stream
         .write_all(b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Slow: ")
         .unwrap();
-    stream.set_read_timeout(Some(Duration::from_secs(12))).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(12)))
+        .unwrap();
     let started = Instant::now();
     let mut buf = [0u8; 1024];
     // The server either closes at once or answers 408 and closes; either way the read
@@ -223,7 +261,10 @@ fn a_half_request_head_is_closed_within_10_s() {
         }
     }
     let elapsed = started.elapsed();
-    assert!(elapsed < Duration::from_secs(10), "closed after {elapsed:?}");
+    assert!(
+        elapsed < Duration::from_secs(10),
+        "closed after {elapsed:?}"
+    );
     let text = String::from_utf8_lossy(&got);
     assert!(!text.contains("200 OK"), "{text}");
     // A complete request on a new connection is still served.

@@ -266,7 +266,9 @@ impl TestServer {
 /// run from an open hand to `scale` times a fist that grows with hand size, unit
 /// covariances, cubics that map a sensor straight to degrees.
 pub fn formula_profile(name: &str, hand_size_cm: f64) -> serde_json::Value {
-    let fist: Vec<f64> = (0..5).map(|i| 8.0 * hand_size_cm + 5.0 * i as f64).collect();
+    let fist: Vec<f64> = (0..5)
+        .map(|i| 8.0 * hand_size_cm + 5.0 * i as f64)
+        .collect();
     let cubic = serde_json::json!({ "coeffs": [0.0, 0.0, 0.8, 1.0], "range": [0.0, 250.0] });
     let finger = serde_json::json!([cubic, cubic]);
     let cov: Vec<Vec<f64>> = (0..5)
