@@ -1,0 +1,530 @@
+openapi: 3.1.0
+info:
+  title: handfit
+  version: 1.0.0
+  summary: Data-glove calibration and joint-angle estimation adapted to each user's hand size.
+  description: |
+    A 5-sensor data glove is turned into 15 finger joint angles with models built from
+    base persons (people recorded once with a reference glove) and adapted to each
+    user's hand size, estimated from one clenched fist.
+
+    Conventions:
+    - JSON everywhere; unknown fields in request bodies and queries are refused.
+    - Sensor vectors are 5 numbers, thumb first. Raw values are the glove's 12-bit
+      readings (0 to 4095); normalized values are MCP-equivalent degrees (eq 2.6 of the
+      method), accepted from -180 to 360 in a user's frames. Recordings and profiles are
+      held to the tighter recording band -90 to 270.
+    - Joint angles are 5 rows (thumb first) of `[j1, j2, j3]` = DIP, PIP, MCP (thumb:
+      IP, MCP, CMC), degrees, -90 to 180 in recordings. Hand sizes are 10 to 30 cm.
+    - No response holds `null` where a number belongs; optional fields are left out.
+    - Errors are `application/problem+json` (RFC 9457) with a stable `code`.
+    - Admin writes need `Authorization: Bearer <admin token>`. Client endpoints
+      (reads of base persons, calibrations, estimation, streaming) need a client token
+      only when the server has some (`HANDFIT_CLIENT_TOKENS`); the admin token is
+      accepted there too.
+servers:
+  - url: http://127.0.0.1:8080
+tags:
+  - name: base persons
+  - name: calibrations
+  - name: streaming
+  - name: operations
+components:
+  securitySchemes:
+    admin:
+      type: http
+      scheme: bearer
+      description: The admin token (`--admin-token`, generated and logged at start when absent).
+    client:
+      type: http
+      scheme: bearer
+      description: A client token (`HANDFIT_CLIENT_TOKENS`); not needed when none are configured.
+  parameters:
+    Id:
+      name: id
+      in: path
+      required: true
+      schema: { type: string }
+  responses:
+    Problem:
+      description: An error (see `code`).
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/Problem' }
+          examples:
+            invalid_input:
+              value: { type: 'urn:handfit:problem:invalid_input', title: Invalid input, status: 400, detail: 'fist frame 0, sensor 3 (normalized) is 900, outside the allowed range -180 to 360', code: invalid_input }
+            insufficient_base_persons:
+              value: { type: 'urn:handfit:problem:insufficient_base_persons', title: Not enough base persons, status: 409, detail: 'a personalized calibration needs at least 2 base persons; the server has 1', code: insufficient_base_persons }
+  schemas:
+    Problem:
+      type: object
+      required: [type, title, status, detail, code]
+      properties:
+        type: { type: string, description: '`urn:handfit:problem:<code>`' }
+        title: { type: string }
+        status: { type: integer }
+        detail: { type: string, description: What is wrong. For 5xx a generic sentence; the cause is in the server log. }
+        code:
+          type: string
+          description: |
+            Stable code and its status: `invalid_input` 400, `unauthorized` 401 (no or
+            malformed token), `forbidden` 403 (wrong token, or an Origin not allowed),
+            `not_found` 404, `method_not_allowed` 405, `conflict` 409 (duplicate name or
+            hand size), `insufficient_base_persons` 409, `payload_too_large` 413
+            (default limit 8 MiB), `unsupported_media_type` 415, `too_many_sessions` 503,
+            `unavailable` 503, `internal` 500.
+    Sensors:
+      type: array
+      items: { type: number }
+      minItems: 5
+      maxItems: 5
+      description: Five sensor values, thumb first.
+    Angles:
+      type: array
+      minItems: 5
+      maxItems: 5
+      items: { type: array, items: { type: number }, minItems: 3, maxItems: 3 }
+      description: Five rows (thumb first) of `[j1, j2, j3]` degrees.
+    Covariance:
+      type: array
+      minItems: 5
+      maxItems: 5
+      items: { type: array, items: { type: number }, minItems: 5, maxItems: 5 }
+    Recording:
+      type: object
+      additionalProperties: false
+      required: [name, hand_size_cm, fist, motions]
+      properties:
+        name: { type: string }
+        hand_size_cm: { type: number, minimum: 10, maximum: 30 }
+        fist: { type: array, minItems: 1, items: { $ref: '#/components/schemas/Sensors' }, description: Clenched-fist frames, normalized. }
+        motions:
+          type: object
+          description: Motion name (snake_case) to trials (at least 3), each a list of at least 4 time-aligned frames from the motion's start to its completion.
+          additionalProperties:
+            type: array
+            items:
+              type: array
+              items:
+                type: object
+                additionalProperties: false
+                required: [s, angles]
+                properties:
+                  s: { $ref: '#/components/schemas/Sensors' }
+                  angles: { $ref: '#/components/schemas/Angles' }
+    Cubic:
+      type: object
+      additionalProperties: false
+      required: [coeffs, range]
+      properties:
+        coeffs: { type: array, items: { type: number }, minItems: 4, maxItems: 4, description: '`[E, F, G, H]` of eq 2.11/2.12.' }
+        range: { type: array, items: { type: number }, minItems: 2, maxItems: 2, description: Sensor range fitted on; inputs are clamped to it. }
+    MotionProfile:
+      type: object
+      additionalProperties: false
+      required: [cubics, points, n_trials]
+      properties:
+        cubics:
+          type: object
+          additionalProperties: false
+          required: [fingers]
+          properties:
+            fingers: { type: array, minItems: 5, maxItems: 5, items: { type: array, minItems: 2, maxItems: 2, items: { $ref: '#/components/schemas/Cubic' } }, description: 'Per finger: the PIP (j2) and MCP (j3) cubics; j1 = (2/3) j2.' }
+        points:
+          type: array
+          minItems: 25
+          maxItems: 25
+          items:
+            type: object
+            additionalProperties: false
+            required: [mean, cov]
+            properties:
+              mean: { $ref: '#/components/schemas/Sensors' }
+              cov: { $ref: '#/components/schemas/Covariance' }
+        n_trials: { type: integer, minimum: 2 }
+    Profile:
+      type: object
+      additionalProperties: false
+      description: A fitted base person (what `GET /v1/base-persons/{id}` returns as `profile`).
+      required: [name, hand_size_cm, fist, fist_total, motions]
+      properties:
+        name: { type: string }
+        hand_size_cm: { type: number }
+        fist: { $ref: '#/components/schemas/Sensors' }
+        fist_total: { type: number, description: Sum of the mean fist (eq 3.1). }
+        motions: { type: object, additionalProperties: { $ref: '#/components/schemas/MotionProfile' } }
+    BasePersonBody:
+      oneOf:
+        - type: object
+          additionalProperties: false
+          required: [recording]
+          properties: { recording: { $ref: '#/components/schemas/Recording' } }
+        - type: object
+          additionalProperties: false
+          required: [profile]
+          properties: { profile: { $ref: '#/components/schemas/Profile' } }
+    BasePerson:
+      type: object
+      required: [id, name, hand_size_cm, motions, created_at, updated_at, profile]
+      properties:
+        id: { type: string }
+        name: { type: string }
+        hand_size_cm: { type: number }
+        motions: { type: array, items: { type: string } }
+        created_at: { type: string, format: date-time }
+        updated_at: { type: string, format: date-time }
+        profile: { $ref: '#/components/schemas/Profile' }
+        diagnostics: { type: object, description: Fit residuals per motion and cubic (only for profiles fitted by this server). }
+    BasePersonSummary:
+      type: object
+      required: [id, name, hand_size_cm, motions, created_at]
+      properties:
+        id: { type: string }
+        name: { type: string }
+        hand_size_cm: { type: number }
+        motions: { type: array, items: { type: string } }
+        created_at: { type: string, format: date-time }
+    Mode:
+      description: '`"personalized"` (default): interpolated between the two base persons nearest in estimated hand size; `{"fixed": id}`: one base person unchanged.'
+      oneOf:
+        - { type: string, enum: [personalized] }
+        - { type: object, additionalProperties: false, required: [fixed], properties: { fixed: { type: string } } }
+    Normalization:
+      description: Raw-glove users. Either the coefficients `[N1, N2]` per sensor of eq 2.6, or raw values at MCP 0/30/60/90 degrees to fit them from.
+      oneOf:
+        - type: object
+          additionalProperties: false
+          required: [coefficients]
+          properties: { coefficients: { type: array, minItems: 5, maxItems: 5, items: { type: array, items: { type: number }, minItems: 2, maxItems: 2 } } }
+        - type: object
+          additionalProperties: false
+          required: [samples]
+          properties:
+            samples:
+              type: object
+              additionalProperties: false
+              required: ['0', '30', '60', '90']
+              properties:
+                '0': { $ref: '#/components/schemas/Sensors' }
+                '30': { $ref: '#/components/schemas/Sensors' }
+                '60': { $ref: '#/components/schemas/Sensors' }
+                '90': { $ref: '#/components/schemas/Sensors' }
+    Calibration:
+      type: object
+      required: [id, user, mode, hand_size_cm, base_persons, extrapolated, model, created_at]
+      properties:
+        id: { type: string }
+        user: { type: string }
+        mode: { $ref: '#/components/schemas/Mode' }
+        hand_size_cm: { type: number, description: Estimated from the fist (eq 3.1). }
+        base_persons:
+          type: array
+          items:
+            type: object
+            required: [id, hand_size_cm, weight]
+            properties: { id: { type: string }, hand_size_cm: { type: number }, weight: { type: number } }
+        extrapolated: { type: boolean, description: The hand size lies outside the base persons' range. }
+        model: { type: object, description: 'The generated user model (hand_size_cm, base_persons by index, extrapolated, motions); kept with the calibration so it outlives its base persons.' }
+        normalization: { type: object, description: '`{"coefficients": [[N1, N2] x 5]}`; present when frames are raw.' }
+        created_at: { type: string, format: date-time }
+    Estimate:
+      type: object
+      required: [angles, ratios]
+      properties:
+        angles: { $ref: '#/components/schemas/Angles' }
+        ratios: { type: object, additionalProperties: { type: number }, description: Share of each motion (eqs 2.8/2.9 or 2.16). }
+paths:
+  /healthz:
+    get:
+      tags: [operations]
+      summary: Liveness.
+      responses:
+        '200': { description: Alive., content: { application/json: { example: { status: ok } } } }
+  /readyz:
+    get:
+      tags: [operations]
+      summary: Readiness (the database answers).
+      responses:
+        '200': { description: Ready., content: { application/json: { example: { status: ready } } } }
+        '503': { $ref: '#/components/responses/Problem' }
+  /metrics:
+    get:
+      tags: [operations]
+      summary: Prometheus metrics (OpenMetrics text).
+      description: handfit_sessions_open, handfit_sessions_total, handfit_frames_estimated_total, handfit_estimate_latency_seconds (histogram), handfit_errors_total{code}, process_resident_memory_bytes.
+      responses:
+        '200': { description: Metrics., content: { application/openmetrics-text: { schema: { type: string } } } }
+  /v1/base-persons:
+    get:
+      tags: [base persons]
+      summary: List base persons (summaries, by hand size).
+      security: [{ client: [] }, {}]
+      responses:
+        '200':
+          description: Summaries.
+          content: { application/json: { schema: { type: object, properties: { base_persons: { type: array, items: { $ref: '#/components/schemas/BasePersonSummary' } } } } } }
+        '401': { $ref: '#/components/responses/Problem' }
+    post:
+      tags: [base persons]
+      summary: Store a base person, fitted here from a recording or uploaded as a fitted profile.
+      description: Names must be unique and hand sizes at least 0.05 cm apart (409 `conflict`). Stored whole or not at all.
+      security: [{ admin: [] }]
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: '#/components/schemas/BasePersonBody' }
+            examples:
+              recording:
+                summary: A (very short) recording of two motions, three trials each.
+                value:
+                  recording:
+                    name: Subject A
+                    hand_size_cm: 21.0
+                    fist:
+                      - [170, 175, 180, 185, 190]
+                      - [172, 176, 181, 186, 189]
+                    motions:
+                      standard:
+                        - - {"s": [0.0, 0.0, 0.0, 0.0, 0.0], "angles": [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]}
+                          - {"s": [26.7, 34.8, 43.0, 51.2, 59.3], "angles": [[16.0, 24.0, 21.4], [20.9, 31.3, 27.8], [25.8, 38.7, 34.4], [30.7, 46.1, 41.0], [35.6, 53.4, 47.4]]}
+                          - {"s": [53.3, 66.7, 80.0, 93.3, 106.7], "angles": [[32.0, 48.0, 42.6], [40.0, 60.0, 53.4], [48.0, 72.0, 64.0], [56.0, 84.0, 74.6], [64.0, 96.0, 85.4]]}
+                          - {"s": [80.0, 101.5, 123.0, 144.5, 166.0], "angles": [[48.0, 72.0, 64.0], [60.9, 91.4, 81.2], [73.8, 110.7, 98.4], [86.7, 130.1, 115.6], [99.6, 149.4, 132.8]]}
+                        - - {"s": [2.0, 2.0, 2.0, 2.0, 2.0], "angles": [[1.2, 1.8, 1.6], [1.2, 1.8, 1.6], [1.2, 1.8, 1.6], [1.2, 1.8, 1.6], [1.2, 1.8, 1.6]]}
+                          - {"s": [28.7, 36.8, 45.0, 53.2, 61.3], "angles": [[17.2, 25.8, 23.0], [22.1, 33.1, 29.4], [27.0, 40.5, 36.0], [31.9, 47.9, 42.6], [36.8, 55.2, 49.0]]}
+                          - {"s": [55.3, 68.7, 82.0, 95.3, 108.7], "angles": [[33.2, 49.8, 44.2], [41.2, 61.8, 55.0], [49.2, 73.8, 65.6], [57.2, 85.8, 76.2], [65.2, 97.8, 87.0]]}
+                          - {"s": [82.0, 103.5, 125.0, 146.5, 168.0], "angles": [[49.2, 73.8, 65.6], [62.1, 93.2, 82.8], [75.0, 112.5, 100.0], [87.9, 131.8, 117.2], [100.8, 151.2, 134.4]]}
+                        - - {"s": [4.0, 4.0, 4.0, 4.0, 4.0], "angles": [[2.4, 3.6, 3.2], [2.4, 3.6, 3.2], [2.4, 3.6, 3.2], [2.4, 3.6, 3.2], [2.4, 3.6, 3.2]]}
+                          - {"s": [30.7, 38.8, 47.0, 55.2, 63.3], "angles": [[18.4, 27.6, 24.6], [23.3, 34.9, 31.0], [28.2, 42.3, 37.6], [33.1, 49.7, 44.2], [38.0, 57.0, 50.6]]}
+                          - {"s": [57.3, 70.7, 84.0, 97.3, 110.7], "angles": [[34.4, 51.6, 45.8], [42.4, 63.6, 56.6], [50.4, 75.6, 67.2], [58.4, 87.6, 77.8], [66.4, 99.6, 88.6]]}
+                          - {"s": [84.0, 105.5, 127.0, 148.5, 170.0], "angles": [[50.4, 75.6, 67.2], [63.3, 95.0, 84.4], [76.2, 114.3, 101.6], [89.1, 133.7, 118.8], [102.0, 153.0, 136.0]]}
+                      tripod:
+                        - - {"s": [0.0, 0.0, 0.0, 0.0, 0.0], "angles": [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]}
+                          - {"s": [16.0, 21.5, 27.0, 32.5, 38.0], "angles": [[9.6, 14.4, 12.8], [12.9, 19.4, 17.2], [16.2, 24.3, 21.6], [19.5, 29.2, 26.0], [22.8, 34.2, 30.4]]}
+                          - {"s": [32.0, 40.0, 48.0, 56.0, 64.0], "angles": [[19.2, 28.8, 25.6], [24.0, 36.0, 32.0], [28.8, 43.2, 38.4], [33.6, 50.4, 44.8], [38.4, 57.6, 51.2]]}
+                          - {"s": [48.0, 61.5, 75.0, 88.5, 102.0], "angles": [[28.8, 43.2, 38.4], [36.9, 55.4, 49.2], [45.0, 67.5, 60.0], [53.1, 79.7, 70.8], [61.2, 91.8, 81.6]]}
+                        - - {"s": [2.0, 2.0, 2.0, 2.0, 2.0], "angles": [[1.2, 1.8, 1.6], [1.2, 1.8, 1.6], [1.2, 1.8, 1.6], [1.2, 1.8, 1.6], [1.2, 1.8, 1.6]]}
+                          - {"s": [18.0, 23.5, 29.0, 34.5, 40.0], "angles": [[10.8, 16.2, 14.4], [14.1, 21.2, 18.8], [17.4, 26.1, 23.2], [20.7, 31.1, 27.6], [24.0, 36.0, 32.0]]}
+                          - {"s": [34.0, 42.0, 50.0, 58.0, 66.0], "angles": [[20.4, 30.6, 27.2], [25.2, 37.8, 33.6], [30.0, 45.0, 40.0], [34.8, 52.2, 46.4], [39.6, 59.4, 52.8]]}
+                          - {"s": [50.0, 63.5, 77.0, 90.5, 104.0], "angles": [[30.0, 45.0, 40.0], [38.1, 57.1, 50.8], [46.2, 69.3, 61.6], [54.3, 81.5, 72.4], [62.4, 93.6, 83.2]]}
+                        - - {"s": [4.0, 4.0, 4.0, 4.0, 4.0], "angles": [[2.4, 3.6, 3.2], [2.4, 3.6, 3.2], [2.4, 3.6, 3.2], [2.4, 3.6, 3.2], [2.4, 3.6, 3.2]]}
+                          - {"s": [20.0, 25.5, 31.0, 36.5, 42.0], "angles": [[12.0, 18.0, 16.0], [15.3, 22.9, 20.4], [18.6, 27.9, 24.8], [21.9, 32.9, 29.2], [25.2, 37.8, 33.6]]}
+                          - {"s": [36.0, 44.0, 52.0, 60.0, 68.0], "angles": [[21.6, 32.4, 28.8], [26.4, 39.6, 35.2], [31.2, 46.8, 41.6], [36.0, 54.0, 48.0], [40.8, 61.2, 54.4]]}
+                          - {"s": [52.0, 65.5, 79.0, 92.5, 106.0], "angles": [[31.2, 46.8, 41.6], [39.3, 59.0, 52.4], [47.4, 71.1, 63.2], [55.5, 83.2, 74.0], [63.6, 95.4, 84.8]]}
+      responses:
+        '201':
+          description: Stored; `Location` names it.
+          headers: { Location: { schema: { type: string }, description: '/v1/base-persons/{id}' } }
+          content: { application/json: { schema: { $ref: '#/components/schemas/BasePerson' } } }
+        '400': { $ref: '#/components/responses/Problem' }
+        '401': { $ref: '#/components/responses/Problem' }
+        '403': { $ref: '#/components/responses/Problem' }
+        '409': { $ref: '#/components/responses/Problem' }
+        '413': { $ref: '#/components/responses/Problem' }
+        '415': { $ref: '#/components/responses/Problem' }
+  /v1/base-persons/{id}:
+    parameters: [{ $ref: '#/components/parameters/Id' }]
+    get:
+      tags: [base persons]
+      summary: One base person with its full profile.
+      security: [{ client: [] }, {}]
+      responses:
+        '200': { description: The base person., content: { application/json: { schema: { $ref: '#/components/schemas/BasePerson' } } } }
+        '404': { $ref: '#/components/responses/Problem' }
+    put:
+      tags: [base persons]
+      summary: Replace a base person (same bodies as POST). Calibrations made earlier keep their own models.
+      security: [{ admin: [] }]
+      requestBody:
+        required: true
+        content: { application/json: { schema: { $ref: '#/components/schemas/BasePersonBody' } } }
+      responses:
+        '200': { description: Replaced., content: { application/json: { schema: { $ref: '#/components/schemas/BasePerson' } } } }
+        '400': { $ref: '#/components/responses/Problem' }
+        '404': { $ref: '#/components/responses/Problem' }
+        '409': { $ref: '#/components/responses/Problem' }
+    delete:
+      tags: [base persons]
+      summary: Delete a base person. Calibrations made from it keep working.
+      security: [{ admin: [] }]
+      responses:
+        '204': { description: Deleted. }
+        '404': { $ref: '#/components/responses/Problem' }
+  /v1/base-persons/{a}/covariance-test/{b}:
+    parameters:
+      - { name: a, in: path, required: true, schema: { type: string } }
+      - { name: b, in: path, required: true, schema: { type: string } }
+    get:
+      tags: [base persons]
+      summary: "Box's M test (eqs 3.13-3.16) of equal covariances, per motion and time point."
+      security: [{ client: [] }, {}]
+      parameters:
+        - { name: alpha, in: query, required: false, schema: { type: number, default: 0.001, exclusiveMinimum: 0, exclusiveMaximum: 1 }, example: 0.001 }
+      responses:
+        '200':
+          description: 'Per motion: the points (m, b, chi2, df, p_value), how many are rejected at alpha, and `equal`.'
+          content: { application/json: { schema: { type: object, required: [a, b, alpha, critical_value, motions] } } }
+        '400': { $ref: '#/components/responses/Problem' }
+        '404': { $ref: '#/components/responses/Problem' }
+  /v1/hand-size-model:
+    get:
+      tags: [base persons]
+      summary: The hand-size regression h = a S_total + b (eq 3.1) over the current base persons.
+      security: [{ client: [] }, {}]
+      responses:
+        '200':
+          description: Coefficients, fit and points.
+          content: { application/json: { example: { a: 0.1, b: 3.2, r2: 0.97, points: [{ id: '7d0c...', name: Subject A, fist_total: 700.0, hand_size_cm: 17.0 }] } } }
+        '409': { $ref: '#/components/responses/Problem' }
+  /v1/calibrations:
+    get:
+      tags: [calibrations]
+      summary: List calibrations, newest first (without their models).
+      security: [{ client: [] }, {}]
+      parameters:
+        - { name: user, in: query, required: false, schema: { type: string } }
+        - { name: limit, in: query, required: false, schema: { type: integer, minimum: 1, maximum: 1000, default: 100 } }
+      responses:
+        '200': { description: Summaries (id, user, mode, hand_size_cm, extrapolated, raw_frames, created_at)., content: { application/json: { schema: { type: object, properties: { calibrations: { type: array } } } } } }
+        '400': { $ref: '#/components/responses/Problem' }
+    post:
+      tags: [calibrations]
+      summary: Calibrate a user from a clenched fist.
+      description: |
+        Fist frames are raw when `normalization` is given (and every later frame of this
+        calibration is raw too, normalized by the server), else normalized. A personalized
+        calibration needs at least two base persons (409 `insufficient_base_persons`).
+      security: [{ client: [] }, {}]
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              type: object
+              additionalProperties: false
+              required: [user, fist]
+              properties:
+                user: { type: string }
+                fist: { type: array, minItems: 1, maxItems: 10000, items: { $ref: '#/components/schemas/Sensors' } }
+                normalization: { $ref: '#/components/schemas/Normalization' }
+                mode: { $ref: '#/components/schemas/Mode' }
+            examples:
+              personalized:
+                summary: Normalized frames, personalized model.
+                value: { user: subject-4, fist: [[140.0, 145.0, 150.0, 155.0, 160.0], [141.0, 146.5, 150.5, 154.0, 161.0]], mode: personalized }
+              raw_with_samples:
+                summary: Raw frames; the server fits the normalization from 0/30/60/90 degree samples.
+                value:
+                  user: subject-5
+                  fist: [[2700, 2760, 2830, 2900, 2960]]
+                  normalization: { samples: { '0': [800, 800, 800, 800, 800], '30': [1200, 1200, 1200, 1200, 1200], '60': [1600, 1600, 1600, 1600, 1600], '90': [2000, 2000, 2000, 2000, 2000] } }
+                  mode: personalized
+              fixed_with_coefficients:
+                summary: Raw frames with known coefficients, one fixed base person.
+                value:
+                  user: subject-6
+                  fist: [[2700, 2760, 2830, 2900, 2960]]
+                  normalization: { coefficients: [[0.075, -60.0], [0.075, -60.0], [0.075, -60.0], [0.075, -60.0], [0.075, -60.0]] }
+                  mode: { fixed: BASE_PERSON_ID }
+      responses:
+        '201':
+          description: Stored; `Location` names it.
+          headers: { Location: { schema: { type: string }, description: '/v1/calibrations/{id}' } }
+          content: { application/json: { schema: { $ref: '#/components/schemas/Calibration' } } }
+        '400': { $ref: '#/components/responses/Problem' }
+        '404': { $ref: '#/components/responses/Problem' }
+        '409': { $ref: '#/components/responses/Problem' }
+  /v1/calibrations/{id}:
+    parameters: [{ $ref: '#/components/parameters/Id' }]
+    get:
+      tags: [calibrations]
+      summary: One calibration with its model.
+      security: [{ client: [] }, {}]
+      responses:
+        '200': { description: The calibration., content: { application/json: { schema: { $ref: '#/components/schemas/Calibration' } } } }
+        '404': { $ref: '#/components/responses/Problem' }
+    delete:
+      tags: [calibrations]
+      summary: Delete a calibration (live sessions on it finish with the model they hold).
+      security: [{ client: [] }, {}]
+      responses:
+        '204': { description: Deleted. }
+        '404': { $ref: '#/components/responses/Problem' }
+  /v1/calibrations/{id}/estimate:
+    parameters: [{ $ref: '#/components/parameters/Id' }]
+    post:
+      tags: [calibrations]
+      summary: Estimate joint angles for a batch of frames, one estimate per frame in order.
+      security: [{ client: [] }, {}]
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              type: object
+              additionalProperties: false
+              required: [frames]
+              properties:
+                frames: { type: array, minItems: 1, maxItems: 10000, items: { $ref: '#/components/schemas/Sensors' }, description: Raw or normalized, as the calibration says. }
+                estimator: { type: string, enum: [likelihood, euclidean], default: likelihood }
+            examples:
+              likelihood:
+                value: { frames: [[20.0, 25.0, 30.0, 35.0, 40.0], [60.0, 70.0, 80.0, 90.0, 100.0]], estimator: likelihood }
+              euclidean:
+                value: { frames: [[60.0, 70.0, 80.0, 90.0, 100.0]], estimator: euclidean }
+      responses:
+        '200':
+          description: Estimates.
+          content: { application/json: { schema: { type: object, properties: { estimates: { type: array, items: { $ref: '#/components/schemas/Estimate' } } } } } }
+        '400': { $ref: '#/components/responses/Problem' }
+        '404': { $ref: '#/components/responses/Problem' }
+  /v1/calibrations/{id}/stream:
+    parameters:
+      - { $ref: '#/components/parameters/Id' }
+      - { name: token, in: query, required: false, schema: { type: string }, description: A client token, for browsers that cannot set headers. }
+    get:
+      tags: [streaming]
+      summary: Stream frames over a WebSocket and receive joint angles.
+      description: |
+        Upgrades to a WebSocket after these checks, each refused with problem+json
+        before the upgrade: client token (401/403), the `Origin` header when present must
+        be one of `--allowed-origins` (403), the calibration must exist (404), fewer than
+        `--max-sessions` live sessions (503 `too_many_sessions`).
+
+        Client text messages:
+        - a frame `{"seq": 17, "s": [5 numbers]}` (raw or normalized, as the calibration
+          says), optional `"t"` (client time, echoed);
+        - control `{"type": "config", "estimator": "euclidean" | "likelihood"}`.
+
+        Server text messages, one per client message, in order:
+        - `{"seq": 17, "angles": [[3] x 5], "ratios": {"<motion>": r}}` (and `"t"` when sent);
+        - `{"type": "config", "estimator": "euclidean"}` acknowledging a control message;
+        - `{"type": "error", "seq": 17, "code": "invalid_input", "detail": "..."}` for a
+          bad message; the session goes on.
+
+        Close codes: 1000 answer to the client's own close; 1001 the server is shutting
+        down; 1002 the client broke the WebSocket protocol; 1008 policy: silent for twice
+        `--ws-idle-timeout` (pinged after one), or not reading its answers (more than
+        `--ws-send-queue` waiting); 1009 a message over `--ws-max-message` (64 KiB by
+        default); 1011 the server failed unexpectedly. Sessions that end without a close
+        frame are recorded with 1006. Every session is recorded when it ends.
+      security: [{ client: [] }, {}]
+      responses:
+        '101': { description: Switching to the WebSocket protocol. }
+        '401': { $ref: '#/components/responses/Problem' }
+        '403': { $ref: '#/components/responses/Problem' }
+        '404': { $ref: '#/components/responses/Problem' }
+        '503': { $ref: '#/components/responses/Problem' }
+  /v1/sessions:
+    get:
+      tags: [streaming]
+      summary: Live sessions and the most recently finished ones.
+      security: [{ admin: [] }]
+      parameters:
+        - { name: limit, in: query, required: false, schema: { type: integer, minimum: 1, maximum: 1000, default: 100 } }
+      responses:
+        '200':
+          description: 'live: id, calibration_id, started_at, frames, errors; recent: the same with ended_at and close_code.'
+          content: { application/json: { schema: { type: object, properties: { live: { type: array }, recent: { type: array } } } } }
+        '401': { $ref: '#/components/responses/Problem' }
