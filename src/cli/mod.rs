@@ -26,7 +26,7 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run the HTTP and WebSocket server.
-    Serve(serve::ServeArgs),
+    Serve(Box<serve::ServeArgs>),
     /// Reproduce the thesis's chapter 4 experiment on simulated people or recordings.
     Eval(eval::EvalArgs),
     /// Stream a recording (or a simulated user) to a server and print the estimates.
@@ -40,7 +40,7 @@ pub enum Command {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Serve(args) => runtime().and_then(|rt| rt.block_on(serve::run(args))),
+        Command::Serve(args) => runtime().and_then(|rt| rt.block_on(serve::run(*args))),
         Command::Eval(args) => eval::run(args),
         Command::Replay(args) => runtime().and_then(|rt| rt.block_on(replay::run(args))),
         Command::Load(args) => runtime().and_then(|rt| rt.block_on(load::run(args))),
