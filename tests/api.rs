@@ -348,10 +348,17 @@ async fn body_over_the_limit_is_413() {
     }
     let text = String::from_utf8_lossy(&answer).to_string();
     assert!(text.starts_with("HTTP/1.1 413"), "{text}");
-    assert!(text.to_ascii_lowercase().contains("content-type: application/problem+json"), "{text}");
+    assert!(
+        text.to_ascii_lowercase()
+            .contains("content-type: application/problem+json"),
+        "{text}"
+    );
     let body: Value = serde_json::from_str(text.split("\r\n\r\n").nth(1).unwrap()).unwrap();
     assert_eq!(body["code"], "payload_too_large");
-    assert!(body["detail"].as_str().unwrap().contains("8388608"), "{body}");
+    assert!(
+        body["detail"].as_str().unwrap().contains("8388608"),
+        "{body}"
+    );
     assert_eq!(base_count(&server).await, 0);
 }
 
@@ -641,7 +648,13 @@ async fn calibration_estimate_and_listing() {
 
     // Estimates: one per frame, in order, both estimators, no nulls.
     let frames: Vec<Value> = (0..10)
-        .map(|k| json!((0..5).map(|i| 12.0 * k as f64 + i as f64).collect::<Vec<f64>>()))
+        .map(|k| {
+            json!(
+                (0..5)
+                    .map(|i| 12.0 * k as f64 + i as f64)
+                    .collect::<Vec<f64>>()
+            )
+        })
         .collect();
     for estimator in ["likelihood", "euclidean"] {
         let resp = server
