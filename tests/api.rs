@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{TestServer, assert_no_null, expect_problem, formula_profile, sim_recording};
+use common::{TestServer, assert_no_null, expect_problem, formula_profile, formula_recording};
 use reqwest::Method;
 use serde_json::{Value, json};
 
@@ -56,7 +56,7 @@ async fn post_base_raw(server: &TestServer, body: String) -> reqwest::Response {
 #[tokio::test]
 async fn base_person_lifecycle() {
     let server = TestServer::start();
-    let rec = sim_recording("lifecycle-a", 18.1, 11);
+    let rec = formula_recording("lifecycle-a", 18.1);
     let resp = server
         .admin(Method::POST, "/v1/base-persons")
         .json(&json!({ "recording": rec }))
@@ -75,7 +75,7 @@ async fn base_person_lifecycle() {
         created["diagnostics"]["motions"]["standard"].is_object(),
         "{created}"
     );
-    assert_eq!(created["motions"].as_array().unwrap().len(), 4);
+    assert_eq!(created["motions"].as_array().unwrap().len(), 2);
 
     // GET one returns the stored profile; GET list the summary.
     let got: Value = server
@@ -197,7 +197,7 @@ async fn base_person_lifecycle() {
 #[tokio::test]
 async fn bad_base_person_bodies_are_refused() {
     let server = TestServer::start();
-    let rec = sim_recording("bad-input", 18.0, 21);
+    let rec = formula_recording("bad-input", 18.0);
     let with = |f: &dyn Fn(&mut Value)| {
         let mut r = rec.clone();
         f(&mut r);

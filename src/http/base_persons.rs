@@ -85,6 +85,13 @@ pub async fn create(
     let (profile, diagnostics) = prepare(body).await?;
     let row = state.store.insert_base_person(profile, diagnostics).await?;
     tracing::info!(id = %row.id, name = %row.name, "base person stored");
+    // Answer with what was stored, read back: serde_json's float parsing may differ
+    // from the fitted value in the last bit, and POST and GET must agree.
+    let row = state
+        .store
+        .get_base_person(&row.id)
+        .await?
+        .ok_or_else(|| unknown(&row.id))?;
     Ok(JsonResponse::new(StatusCode::CREATED, &out(&row))
         .header(header::LOCATION, &format!("/v1/base-persons/{}", row.id)))
 }
@@ -102,6 +109,11 @@ pub async fn replace(
     let row = state
         .store
         .replace_base_person(&id, profile, diagnostics)
+        .await?
+        .ok_or_else(|| unknown(&id))?;
+    let row = state
+        .store
+        .get_base_person(&row.id)
         .await?
         .ok_or_else(|| unknown(&id))?;
     Ok(JsonResponse::ok(&out(&row)))

@@ -212,6 +212,12 @@ pub async fn create(
         })
         .await?;
     tracing::info!(id = %row.id, user = %row.user, hand_size_cm = row.hand_size_cm, "calibration stored");
+    // Answer with what was stored, read back, so POST and GET agree to the last bit.
+    let row = state
+        .store
+        .get_calibration(&row.id)
+        .await?
+        .ok_or_else(|| unknown(&row.id))?;
     Ok(JsonResponse::new(StatusCode::CREATED, &out(&row))
         .header(header::LOCATION, &format!("/v1/calibrations/{}", row.id)))
 }

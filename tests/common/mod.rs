@@ -296,3 +296,40 @@ pub fn formula_profile(name: &str, hand_size_cm: f64) -> serde_json::Value {
         "motions": { "standard": motion(1.0), "tripod": motion(0.6) },
     })
 }
+
+/// A small recording written by formula (no simulator): two motions, three trials of
+/// six frames each, sensors rising with time and hand size, angles a fixed blend of
+/// them, trials offset a little from each other.
+pub fn formula_recording(name: &str, hand_size_cm: f64) -> serde_json::Value {
+    let scale = hand_size_cm / 18.0;
+    let trials = |gain: f64| {
+        (0..3)
+            .map(|trial| {
+                (0..6)
+                    .map(|k| {
+                        let t = k as f64 / 5.0;
+                        let s: Vec<f64> = (0..5)
+                            .map(|i| {
+                                gain * scale * (40.0 + 10.0 * i as f64) * t
+                                    + 2.0 * trial as f64
+                                    + 1.5 * i as f64 * (k % 2) as f64
+                            })
+                            .collect();
+                        let angles: Vec<[f64; 3]> =
+                            s.iter().map(|v| [0.6 * v, 0.9 * v, 0.8 * v]).collect();
+                        serde_json::json!({ "s": s, "angles": angles })
+                    })
+                    .collect::<Vec<_>>()
+            })
+            .collect::<Vec<_>>()
+    };
+    let fist: Vec<f64> = (0..5)
+        .map(|i| 8.0 * hand_size_cm + 5.0 * i as f64)
+        .collect();
+    serde_json::json!({
+        "name": name,
+        "hand_size_cm": hand_size_cm,
+        "fist": [fist],
+        "motions": { "standard": trials(1.6), "tripod": trials(1.0) },
+    })
+}
