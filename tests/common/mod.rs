@@ -192,13 +192,6 @@ impl Drop for TestServer {
 
 // ----- helpers for the REST tests -----
 
-/// A simulated base person's recording of the four candidate-2 motions as JSON.
-pub fn sim_recording(name: &str, hand_size_cm: f64, seed: u64) -> serde_json::Value {
-    let person = handfit::sim::SimPerson::new(hand_size_cm, seed);
-    let rec = person.recording(name, &handfit::sim::CANDIDATE_2, 6, seed + 900);
-    serde_json::to_value(&rec).unwrap()
-}
-
 /// Asserts a problem+json answer with that status and code; returns its body.
 pub async fn expect_problem(resp: reqwest::Response, status: u16, code: &str) -> serde_json::Value {
     let got = resp.status().as_u16();
@@ -243,22 +236,6 @@ pub fn assert_no_null(v: &serde_json::Value, path: &str) {
             .iter()
             .for_each(|(k, x)| assert_no_null(x, &format!("{path}.{k}"))),
         _ => {}
-    }
-}
-
-impl TestServer {
-    /// Uploads a simulated base person; returns its id.
-    pub async fn upload_base(&self, name: &str, hand_size_cm: f64, seed: u64) -> String {
-        let resp = self
-            .admin(reqwest::Method::POST, "/v1/base-persons")
-            .json(&serde_json::json!({ "recording": sim_recording(name, hand_size_cm, seed) }))
-            .send()
-            .await
-            .unwrap();
-        let status = resp.status();
-        let body: serde_json::Value = resp.json().await.unwrap();
-        assert_eq!(status, 201, "{body}");
-        body["id"].as_str().unwrap().to_string()
     }
 }
 
