@@ -29,7 +29,7 @@
 //!   ([`cubic`]); interpolated ranges that come out empty fall back to the union of
 //!   the two bases' ranges ([`user_model`]).
 //! - **Non-finite or out-of-range input**: recordings hold normalized sensors within
-//!   [-90, 270] MCP-equivalent degrees, angles within [-90, 180] degrees and hand sizes
+//!   [-180, 360] MCP-equivalent degrees, angles within [-90, 180] degrees and hand sizes
 //!   within [10, 30] cm ([`recording`], [`numeric`]); profiles are checked on the way in
 //!   ([`profile`], [`wire`]); live frames must be finite and within ±10 000
 //!   ([`estimator`]). Everything else is a typed error, never a panic or NaN.

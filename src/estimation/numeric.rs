@@ -3,9 +3,11 @@
 use super::EstimationError;
 
 /// Normalized sensor values of recordings and profiles, in MCP-equivalent degrees
-/// (eq 2.6 maps the MCP at 0..90 degrees to 0..90). A bend sensor reads at most a few
-/// times its 90-degree value, so anything outside this band is a calibration fault.
-pub const SENSOR_BAND: (f64, f64) = (-90.0, 270.0);
+/// (eq 2.6 maps the MCP at 0..90 degrees to 0..90). A sensor laid over all three joints
+/// of a finger reads up to about three times its MCP-90 value in a fist (each joint
+/// near 90 degrees), so the band allows four times, and twice that below zero for
+/// hyperextension and offset drift; anything outside it is a calibration fault.
+pub const SENSOR_BAND: (f64, f64) = (-180.0, 360.0);
 /// Reference-glove joint angles, degrees (hyperextension to full flexion, with margin).
 pub const ANGLE_BAND: (f64, f64) = (-90.0, 180.0);
 /// Hand size (wrist crease to middle fingertip), cm: far outside every adult and child.

@@ -42,7 +42,7 @@ impl Recording {
     ///
     /// Rules: name non-empty; hand size in [10, 30] cm; at least one fist frame; at least
     /// one motion, each named, with at least [`MIN_TRIALS`] trials of at least
-    /// [`MIN_FRAMES`] frames; normalized sensor values within [-90, 270] MCP-equivalent
+    /// [`MIN_FRAMES`] frames; normalized sensor values within [-180, 360] MCP-equivalent
     /// degrees and joint angles within [-90, 180] degrees. The two gloves' frames are
     /// taken as already time-aligned (each frame pairs a sensor vector with the
     /// reference angles of the same instant) and evenly spaced in time: aligning the

@@ -8,8 +8,8 @@
 //!   what any base person recorded (the cubics clamp to their fitted range), so they
 //!   are allowed `-180..=360`: room for any glove, while raw values sent by mistake as
 //!   normalized ones (they run to 4095) and plainly wrong numbers are refused.
-//!   Recordings and profiles are held to the estimation layer's tighter recording band
-//!   (`Recording::validate`, `BasePerson::validate`) after these checks.
+//!   This is the estimation layer's recording band too (`Recording::validate`,
+//!   `BasePerson::validate`), checked again there.
 //! - Joint angles (reference glove) lie in `-90..=180` degrees.
 //! - Hand sizes (wrist crease to middle fingertip) lie in `10..=30` cm.
 use super::error::ApiError;
@@ -18,8 +18,8 @@ use crate::store::LoadedCalibration;
 
 pub const RAW_MIN: f64 = 0.0;
 pub const RAW_MAX: f64 = 4095.0;
-pub const NORMALIZED_MIN: f64 = -180.0;
-pub const NORMALIZED_MAX: f64 = 360.0;
+pub const NORMALIZED_MIN: f64 = crate::estimation::numeric::SENSOR_BAND.0;
+pub const NORMALIZED_MAX: f64 = crate::estimation::numeric::SENSOR_BAND.1;
 pub const ANGLE_MIN: f64 = -90.0;
 pub const ANGLE_MAX: f64 = 180.0;
 pub const HAND_SIZE_MIN: f64 = 10.0;

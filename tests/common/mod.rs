@@ -121,10 +121,10 @@ impl TestServer {
             let mut lines = BufReader::new(stdout).lines();
             let mut tx = Some(tx);
             while let Some(Ok(line)) = lines.next() {
-                if let Some(rest) = line.strip_prefix("handfit listening on ") {
-                    if let Some(tx) = tx.take() {
-                        let _ = tx.send(rest.trim().to_string());
-                    }
+                if let Some(rest) = line.strip_prefix("handfit listening on ")
+                    && let Some(tx) = tx.take()
+                {
+                    let _ = tx.send(rest.trim().to_string());
                 }
             }
         });
