@@ -1,9 +1,419 @@
-//! `handfit eval`.
+//! `handfit eval`: the thesis's chapter 4 experiment on simulated people or on recordings,
+//! printed as the thesis's tables (or as JSON), with an optional SVG plot of one trial.
+//! The numbers come from [`crate::sim::eval::run_experiment_with`]; this file only reads
+//! inputs and prints.
 use super::CliError;
+use crate::estimation::{EstimatorKind, FINGERS, JointAngles, Recording};
+use crate::sim::eval::{
+    CaptureRequest, Curves, EvalConfig, EvalReport, MethodResult, Population, UserResult,
+    run_experiment_with, steps,
+};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum EstimatorArg {
+    Likelihood,
+    Euclidean,
+}
 
 #[derive(Debug, clap::Args)]
-pub struct EvalArgs {}
+pub struct EvalArgs {
+    /// Base-person recordings (JSON, the form `POST /v1/base-persons` accepts); with
+    /// `--user`, replaces the simulated population.
+    #[arg(long, num_args = 1.., value_name = "FILE", requires = "user")]
+    base: Vec<PathBuf>,
+    /// Test-user recordings (JSON): each is calibrated from its fist only and tested on
+    /// all its trials.
+    #[arg(long, num_args = 1.., value_name = "FILE", requires = "base")]
+    user: Vec<PathBuf>,
+    /// Hand sizes of the simulated base persons (cm).
+    #[arg(long, value_delimiter = ',', default_values_t = [17.0, 18.1, 20.5])]
+    base_sizes: Vec<f64>,
+    /// Hand sizes of the simulated test users (cm).
+    #[arg(long, value_delimiter = ',', default_values_t = [16.0, 17.6, 19.1, 20.0, 21.5])]
+    user_sizes: Vec<f64>,
+    /// Trials per representative motion of each simulated base person.
+    #[arg(long, default_value_t = 10)]
+    base_trials: usize,
+    /// Held-out trials per test motion of each simulated user.
+    #[arg(long, default_value_t = 10)]
+    test_trials: usize,
+    /// Seed of the simulated population.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    #[arg(long, value_enum, default_value_t = EstimatorArg::Likelihood)]
+    estimator: EstimatorArg,
+    /// Points on normalized time for the thesis's error.
+    #[arg(long, default_value_t = 50)]
+    time_points: usize,
+    /// Print the report as JSON instead of tables.
+    #[arg(long)]
+    json: bool,
+    /// Draw true and estimated angle curves of one trial to this SVG file.
+    #[arg(long, value_name = "FILE.svg")]
+    plot: Option<PathBuf>,
+    /// User to plot, by position (0 = first).
+    #[arg(long, default_value_t = 0)]
+    plot_user: usize,
+    /// Motion to plot.
+    #[arg(long, default_value = "standard")]
+    plot_motion: String,
+    /// Trial to plot, by position.
+    #[arg(long, default_value_t = 0)]
+    plot_trial: usize,
+}
 
-pub fn run(_args: EvalArgs) -> Result<(), CliError> {
-    Err("not built yet".into())
+fn read_recording(path: &Path) -> Result<Recording, CliError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read recording {}: {e}", path.display()))?;
+    let rec: Recording = serde_json::from_str(&text)
+        .map_err(|e| format!("{} is not a recording: {e}", path.display()))?;
+    Ok(rec)
+}
+
+fn check_sizes(what: &str, sizes: &[f64]) -> Result<(), CliError> {
+    match sizes
+        .iter()
+        .find(|h| !(h.is_finite() && (5.0..=40.0).contains(*h)))
+    {
+        Some(h) => Err(format!("{what}: hand size {h} cm is outside 5..40 cm").into()),
+        None => Ok(()),
+    }
+}
+
+pub fn run(args: EvalArgs) -> Result<(), CliError> {
+    let mut config = EvalConfig::default();
+    if !args.base.is_empty() {
+        config.population = Population::Recordings {
+            bases: args
+                .base
+                .iter()
+                .map(|p| read_recording(p))
+                .collect::<Result<_, _>>()?,
+            users: args
+                .user
+                .iter()
+                .map(|p| read_recording(p))
+                .collect::<Result<_, _>>()?,
+        };
+    } else if let Population::Simulated {
+        base_hand_sizes,
+        user_hand_sizes,
+        base_trials,
+        test_trials,
+        ..
+    } = &mut config.population
+    {
+        check_sizes("--base-sizes", &args.base_sizes)?;
+        check_sizes("--user-sizes", &args.user_sizes)?;
+        if args.base_trials < 2 || args.test_trials < 1 {
+            return Err("--base-trials must be at least 2 and --test-trials at least 1".into());
+        }
+        *base_hand_sizes = args.base_sizes.clone();
+        *user_hand_sizes = args.user_sizes.clone();
+        *base_trials = args.base_trials;
+        *test_trials = args.test_trials;
+    }
+    config.seed = args.seed;
+    config.time_points = args.time_points;
+    config.estimator = match args.estimator {
+        EstimatorArg::Likelihood => EstimatorKind::Likelihood,
+        EstimatorArg::Euclidean => EstimatorKind::Euclidean,
+    };
+    if args.plot.is_some() {
+        config.capture = Some(CaptureRequest {
+            user: args.plot_user,
+            motion: args.plot_motion.clone(),
+            trial: args.plot_trial,
+        });
+    }
+
+    let bar = indicatif::ProgressBar::new(steps(&config));
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg} ({elapsed})")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let started = std::time::Instant::now();
+    let report = run_experiment_with(&config, &mut |name| {
+        bar.set_message(name.to_string());
+        bar.inc(1);
+    });
+    bar.finish_and_clear();
+    let report = report?;
+
+    if let (Some(path), Some(curves)) = (&args.plot, &report.curves) {
+        plot(path, curves)?;
+        eprintln!("plot written to {}", path.display());
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{}", render(&report));
+        eprintln!("experiment took {:.2} s", started.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
+const FINGER_NAMES: [&str; FINGERS] = ["thumb", "index", "middle", "ring", "little"];
+
+fn short(name: &str) -> String {
+    name.chars().take(18).collect()
+}
+
+fn ratio_table(out: &mut String, report: &EvalReport, user: &UserResult, fixed: bool) {
+    let pick = |m: &crate::sim::eval::MotionResult| -> MethodResult {
+        if fixed {
+            m.fixed.clone()
+        } else {
+            m.personalized.clone()
+        }
+    };
+    let _ = write!(out, "{:<20}", "performed \\ ratio");
+    for r in &report.representative_motions {
+        let _ = write!(out, " {:>18}", short(r));
+    }
+    out.push('\n');
+    for m in &user.motions {
+        let _ = write!(out, "{:<20}", short(&m.motion));
+        for r in &pick(m).ratios {
+            let _ = write!(out, " {r:>18.2}");
+        }
+        out.push('\n');
+    }
+}
+
+fn error_table(out: &mut String, user: &UserResult, pick: &dyn Fn(&MethodResult) -> [f64; 6]) {
+    let _ = write!(out, "{:<20}", "motion");
+    for f in FINGER_NAMES {
+        let _ = write!(out, " {f:>7}");
+    }
+    let _ = writeln!(out, " {:>7}", "mean");
+    for (label, which) in [("personalized", 0), ("fixed", 1), ("curl", 2)] {
+        let _ = writeln!(out, "  [{label}]");
+        for m in &user.motions {
+            let r = [&m.personalized, &m.fixed, &m.curl][which];
+            let _ = write!(out, "{:<20}", short(&m.motion));
+            for v in pick(r) {
+                let _ = write!(out, " {v:>7.2}");
+            }
+            out.push('\n');
+        }
+    }
+}
+
+fn row6(e: &crate::sim::eval::ErrorSummary) -> [f64; 6] {
+    let p = e.per_finger;
+    [p[0], p[1], p[2], p[3], p[4], e.mean]
+}
+
+/// The report as the thesis's tables.
+pub fn render(report: &EvalReport) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "Base persons: {}",
+        report
+            .bases
+            .iter()
+            .map(|b| format!(
+                "{} ({:.1} cm, fist total {:.1})",
+                b.name, b.hand_size_cm, b.fist_total
+            ))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let h = &report.hand_size_model;
+    let _ = writeln!(
+        out,
+        "Hand-size model (eq 3.1): h = {:.5} * S_total + {:.3} (R² {:.3}); fixed model: {}; estimator: {:?}\n",
+        h.a, h.b, h.r2, report.fixed_base, report.estimator
+    );
+
+    let _ = writeln!(out, "Table 4.1: estimated vs true hand size [cm]");
+    let _ = writeln!(
+        out,
+        "{:<12} {:>6} {:>9} {:>6}  {:<8} base persons (weight)",
+        "user", "true", "estimated", "error", "range"
+    );
+    for u in &report.users {
+        let bases = u
+            .base_persons
+            .iter()
+            .map(|b| format!("{} ({:.2})", b.name, b.weight))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let _ = writeln!(
+            out,
+            "{:<12} {:>6.2} {:>9.2} {:>6.2}  {:<8} {}{}",
+            u.name,
+            u.true_hand_size_cm,
+            u.estimated_hand_size_cm,
+            u.hand_size_error_cm,
+            if u.inside_base_range {
+                "inside"
+            } else {
+                "outside"
+            },
+            bases,
+            if u.extrapolated {
+                " [extrapolated]"
+            } else {
+                ""
+            }
+        );
+    }
+
+    for u in &report.users {
+        let _ = writeln!(
+            out,
+            "\nTables 4.2-4.5 ({}): mean ratio r_p of each representative motion, personalized",
+            u.name
+        );
+        ratio_table(&mut out, report, u, false);
+        let _ = writeln!(out, "  ... fixed model ({})", report.fixed_base);
+        ratio_table(&mut out, report, u, true);
+    }
+
+    for u in &report.users {
+        let _ = writeln!(
+            out,
+            "\nTables 4.6-4.9 ({}): joint-angle error [deg], thesis form (trial means, difference, mean over time)",
+            u.name
+        );
+        error_table(&mut out, u, &|r| row6(&r.thesis_error));
+        let _ = writeln!(out, "  per-frame mean absolute error [deg]");
+        error_table(&mut out, u, &|r| row6(&r.frame_error));
+    }
+
+    for (title, thesis) in [("thesis form", true), ("per-frame form", false)] {
+        let _ = writeln!(
+            out,
+            "\nTable 4.10: personalized minus fixed [deg], mean of 15 joints, {title} (negative = personalized better)"
+        );
+        let _ = write!(out, "{:<20}", "motion");
+        for u in &report.users {
+            let _ = write!(out, " {:>10}", u.name);
+        }
+        out.push('\n');
+        let pick = |r: &MethodResult| {
+            if thesis {
+                r.thesis_error.mean
+            } else {
+                r.frame_error.mean
+            }
+        };
+        for (k, motion) in report.test_motions.iter().enumerate() {
+            let _ = write!(out, "{:<20}", short(motion));
+            for u in &report.users {
+                match u.motions.get(k).filter(|m| &m.motion == motion) {
+                    Some(m) => {
+                        let _ = write!(out, " {:>+10.2}", pick(&m.personalized) - pick(&m.fixed));
+                    }
+                    None => {
+                        let _ = write!(out, " {:>10}", "-");
+                    }
+                }
+            }
+            out.push('\n');
+        }
+        let _ = write!(out, "{:<20}", "mean");
+        for u in &report.users {
+            let n = u.motions.len().max(1) as f64;
+            let d: f64 = u
+                .motions
+                .iter()
+                .map(|m| pick(&m.personalized) - pick(&m.fixed))
+                .sum::<f64>()
+                / n;
+            let _ = write!(out, " {d:>+10.2}");
+        }
+        out.push('\n');
+    }
+
+    let s = &report.summary;
+    let _ = writeln!(
+        out,
+        "\nAll users and motions, mean joint-angle error [deg]:"
+    );
+    let _ = writeln!(
+        out,
+        "{:<24} {:>12} {:>12}",
+        "method", "thesis form", "per frame"
+    );
+    for (name, t) in [
+        ("personalized", &s.personalized),
+        ("fixed (system 2)", &s.fixed),
+        ("linear curl baseline", &s.curl),
+        ("personalized - fixed", &s.personalized_minus_fixed),
+    ] {
+        let _ = writeln!(
+            out,
+            "{name:<24} {:>12.2} {:>12.2}",
+            t.thesis_error, t.frame_error
+        );
+    }
+    if let Some(e) = s.max_hand_size_error_inside_cm {
+        let _ = writeln!(
+            out,
+            "largest hand-size error of a user inside the base range: {e:.2} cm"
+        );
+    }
+    out
+}
+
+fn plot(path: &Path, c: &Curves) -> Result<(), CliError> {
+    use plotters::prelude::*;
+    let root = SVGBackend::new(path, (1500, 1500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(
+        &format!(
+            "{} performing {}: true (black), personalized (blue), fixed (red), curl (grey)",
+            c.user, c.motion
+        ),
+        ("sans-serif", 22),
+    )?;
+    let panels = root.split_evenly((FINGERS, 3));
+    let joint_names = ["j1 DIP/IP", "j2 PIP/MCP", "j3 MCP/CMC"];
+    let series: [(&Vec<JointAngles>, RGBColor); 4] = [
+        (&c.truth, BLACK),
+        (&c.personalized, BLUE),
+        (&c.fixed, RED),
+        (&c.curl, RGBColor(150, 150, 150)),
+    ];
+    let n = c.truth.len().max(2);
+    let y_max = series
+        .iter()
+        .flat_map(|(s, _)| s.iter().flat_map(|a| a.iter().copied()))
+        .filter(|v| v.is_finite())
+        .fold(10.0_f64, f64::max)
+        * 1.1;
+    for (k, panel) in panels.iter().enumerate() {
+        let (i, j) = (k / 3, k % 3);
+        let mut chart = ChartBuilder::on(panel)
+            .caption(
+                format!("{} {}", FINGER_NAMES[i], joint_names[j]),
+                ("sans-serif", 16),
+            )
+            .margin(8)
+            .x_label_area_size(28)
+            .y_label_area_size(36)
+            .build_cartesian_2d(0.0..(n - 1) as f64 / 75.0, 0.0..y_max)?;
+        chart
+            .configure_mesh()
+            .x_desc("s")
+            .y_desc("deg")
+            .light_line_style(WHITE)
+            .draw()?;
+        for (s, color) in &series {
+            chart.draw_series(LineSeries::new(
+                s.iter()
+                    .enumerate()
+                    .map(|(t, a)| (t as f64 / 75.0, a[(i, j)])),
+                color.stroke_width(2),
+            ))?;
+        }
+    }
+    root.present()?;
+    Ok(())
 }
