@@ -35,6 +35,11 @@ fn default_population_reproduces_the_thesis_claims() {
     let config = EvalConfig::default();
     let report = run_experiment(&config).expect("the default experiment runs");
 
+    assert!(
+        report.refused.is_empty(),
+        "calibrations refused: {:?}",
+        report.refused
+    );
     assert_eq!(report.users.len(), 5);
     assert_eq!(report.representative_motions.len(), 4);
     assert_eq!(report.fixed_base, "synthetic-18.1");

@@ -264,6 +264,14 @@ pub fn render(report: &EvalReport) -> String {
         );
     }
 
+    for r in &report.refused {
+        let _ = writeln!(
+            out,
+            "{:<12} {:>6.2}  calibration refused: {}",
+            r.name, r.true_hand_size_cm, r.reason
+        );
+    }
+
     for u in &report.users {
         let _ = writeln!(
             out,

@@ -176,6 +176,14 @@ pub struct UserResult {
     pub motions: Vec<MotionResult>,
 }
 
+/// A user whose calibration was refused.
+#[derive(Debug, Clone, Serialize)]
+pub struct RefusedUser {
+    pub name: String,
+    pub true_hand_size_cm: f64,
+    pub reason: String,
+}
+
 /// Means over all users and motions.
 #[derive(Debug, Clone, Serialize)]
 pub struct MethodTotals {
@@ -221,6 +229,8 @@ pub struct EvalReport {
     pub fixed_base: String,
     pub hand_size_model: HandSizeModel,
     pub users: Vec<UserResult>,
+    /// Users the estimation layer would not calibrate, with its reason.
+    pub refused: Vec<RefusedUser>,
     pub summary: Summary,
     #[serde(skip)]
     pub curves: Option<Curves>,
@@ -363,11 +373,24 @@ pub fn run_experiment_with(
     let mut test_motions: Vec<String> = Vec::new();
     let mut results = Vec::with_capacity(users.len());
     let mut curves = None;
+    let mut refused = Vec::new();
     for (u, user) in users.iter().enumerate() {
-        let personal = personalized_model(&bases, &hand_size, &user.fist)
-            .map_err(ctx(|| format!("personalized model of {}", user.name)))?;
-        let fixed = fixed_model(&bases, fixed_index, Some(&hand_size), &user.fist)
-            .map_err(ctx(|| format!("fixed model of {}", user.name)))?;
+        // A user whose fist the estimation layer refuses is reported, not dropped.
+        let calibrated = personalized_model(&bases, &hand_size, &user.fist).and_then(|p| {
+            fixed_model(&bases, fixed_index, Some(&hand_size), &user.fist).map(|f| (p, f))
+        });
+        let (personal, fixed) = match calibrated {
+            Ok(models) => models,
+            Err(e) => {
+                refused.push(RefusedUser {
+                    name: user.name.clone(),
+                    true_hand_size_cm: user.hand_size_cm,
+                    reason: e.to_string(),
+                });
+                step(&user.name);
+                continue;
+            }
+        };
         let pm = Model::new(&personal.motions)
             .map_err(ctx(|| format!("preparing the model of {}", user.name)))?;
         let fm = Model::new(&fixed.motions).map_err(ctx(|| {
@@ -435,6 +458,7 @@ pub fn run_experiment_with(
         fixed_base: bases[fixed_index].name.clone(),
         hand_size_model: hand_size,
         users: results,
+        refused,
         summary,
         curves,
     })
