@@ -193,7 +193,7 @@ impl SimPerson {
     /// `n` frames of a clenched fist: one fist made and held, with tremor.
     pub fn fist(&self, n: usize, seed: u64) -> Vec<SimFrame> {
         let mut r = rng::rng(self.seed, rng::tag(TAG_FIST), seed);
-        let posture = motion::trial_posture(&self.style(&motion::FIST), &mut r);
+        let posture = motion::fist_posture(&self.style(&motion::FIST), &mut r);
         (0..n)
             .map(|_| {
                 let truth = motion::held(&posture, &mut r);

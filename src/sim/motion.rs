@@ -182,6 +182,19 @@ pub fn trial_posture(person: &JointAngles, rng: &mut StdRng) -> JointAngles {
     }))
 }
 
+/// Variation between fists (s.d., fraction of closure and degrees per joint): a clenched
+/// fist presses every joint to its limit, so it repeats far better than a grasp.
+const FIST_CLOSURE_SD: f64 = 0.015;
+const FIST_JOINT_SD: f64 = 1.0;
+
+/// One fist's posture around the person's own.
+pub fn fist_posture(person: &JointAngles, rng: &mut StdRng) -> JointAngles {
+    let closure = 1.0 + FIST_CLOSURE_SD * normal(rng);
+    clamp_posture(JointAngles::from_fn(|i, j| {
+        person[(i, j)] * closure + FIST_JOINT_SD * normal(rng)
+    }))
+}
+
 /// A relaxed open hand.
 pub fn open_posture(rng: &mut StdRng) -> JointAngles {
     clamp_posture(JointAngles::from_fn(|i, j| {
