@@ -129,13 +129,20 @@ pub fn run(args: EvalArgs) -> Result<(), CliError> {
         });
     }
 
-    let bar = indicatif::ProgressBar::new(steps(&config));
+    let started = std::time::Instant::now();
+    // Hidden at first: shown on stderr only once the run has taken more than a second.
+    let bar = indicatif::ProgressBar::with_draw_target(
+        Some(steps(&config)),
+        indicatif::ProgressDrawTarget::hidden(),
+    );
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg} ({elapsed})")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let started = std::time::Instant::now();
     let report = run_experiment_with(&config, &mut |name| {
+        if bar.is_hidden() && started.elapsed() > std::time::Duration::from_secs(1) {
+            bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+        }
         bar.set_message(name.to_string());
         bar.inc(1);
     });
@@ -411,7 +418,7 @@ fn plot(path: &Path, c: &Curves) -> Result<(), CliError> {
             .configure_mesh()
             .x_desc("s")
             .y_desc("deg")
-            .light_line_style(WHITE)
+            .max_light_lines(0)
             .draw()?;
         for (s, color) in &series {
             chart.draw_series(LineSeries::new(

@@ -104,7 +104,7 @@ impl Default for EvalConfig {
 /// What went wrong in an experiment.
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
-    #[error("{what}: {source}")]
+    #[error("{what}")]
     Estimation {
         what: String,
         #[source]
@@ -755,5 +755,60 @@ fn summarize(users: &[UserResult]) -> Summary {
             .filter(|u| u.inside_base_range)
             .map(|u| u.hand_size_error_cm)
             .reduce(f64::max),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ramp(n: usize, scale: f64) -> Vec<JointAngles> {
+        (0..n)
+            .map(|k| JointAngles::from_element(scale * k as f64 / (n - 1) as f64))
+            .collect()
+    }
+
+    #[test]
+    fn resampling_keeps_the_ends_and_interpolates_linearly() {
+        let r = resample(&ramp(11, 10.0), 5);
+        let got: Vec<f64> = r.iter().map(|a| a[(0, 0)]).collect();
+        assert_eq!(got, vec![0.0, 2.5, 5.0, 7.5, 10.0]);
+        assert_eq!(resample(&ramp(2, 4.0)[..1], 3).len(), 3);
+    }
+
+    #[test]
+    fn thesis_error_compares_trial_means_over_normalized_time() {
+        // Two trials of different lengths; estimates 3 degrees high in one, 1 low in the
+        // other: the means differ by 1 degree at every time point.
+        let truth = vec![ramp(20, 60.0), ramp(35, 60.0)];
+        let est = vec![
+            truth[0].iter().map(|a| a.add_scalar(3.0)).collect(),
+            truth[1]
+                .iter()
+                .map(|a| a.add_scalar(-1.0))
+                .collect::<Vec<_>>(),
+        ];
+        let e = thesis_error(&est, &truth, 25);
+        assert!((e.mean - 1.0).abs() < 1e-9, "{}", e.mean);
+        // The per-frame error does not let the two cancel.
+        let f = frame_error(&est, &truth);
+        let expected = (20.0 * 3.0 + 35.0 * 1.0) / 55.0;
+        assert!((f.mean - expected).abs() < 1e-9, "{}", f.mean);
+        assert!(f.per_finger.iter().all(|v| (v - expected).abs() < 1e-9));
+    }
+
+    #[test]
+    fn curl_is_a_clamped_fraction_of_the_fist_posture() {
+        let fist_angles = JointAngles::from_fn(|i, j| 10.0 * (i + 1) as f64 + j as f64);
+        let open = Sensors::repeat(10.0);
+        let mut fist = Sensors::repeat(110.0);
+        fist[4] = 10.0; // no span: reported straight
+        let curl = Curl::new(open, fist, fist_angles);
+        let a = curl.estimate(&Sensors::new(60.0, 10.0, 200.0, -5.0, 80.0));
+        assert_eq!(a.row(0), (fist_angles.row(0) * 0.5));
+        assert_eq!(a.row(1), fist_angles.row(1) * 0.0);
+        assert_eq!(a.row(2), fist_angles.row(2));
+        assert_eq!(a.row(3), fist_angles.row(3) * 0.0);
+        assert_eq!(a.row(4), fist_angles.row(4) * 0.0);
     }
 }
