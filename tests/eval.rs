@@ -35,12 +35,13 @@ fn default_population_reproduces_the_thesis_claims() {
     let config = EvalConfig::default();
     let report = run_experiment(&config).expect("the default experiment runs");
 
-    assert!(
-        report.refused.is_empty(),
-        "calibrations refused: {:?}",
-        report.refused
-    );
-    assert_eq!(report.users.len(), 5);
+    // Every claim is checked and all that fail are reported together.
+    let mut failures: Vec<String> = report
+        .refused
+        .iter()
+        .map(|r| format!("calibration of {} refused: {}", r.name, r.reason))
+        .collect();
+    assert_eq!(report.users.len() + report.refused.len(), 5);
     assert_eq!(report.representative_motions.len(), 4);
     assert_eq!(report.fixed_base, "synthetic-18.1");
     let numbers = all_numbers(&report);
@@ -62,13 +63,12 @@ fn default_population_reproduces_the_thesis_claims() {
         "users 17.6, 19.1, 20.0 are inside 17.0..20.5"
     );
     for u in &inside {
-        assert!(
-            u.hand_size_error_cm < 1.0,
-            "{}: estimated {:.2} cm for {:.2} cm",
-            u.name,
-            u.estimated_hand_size_cm,
-            u.true_hand_size_cm
-        );
+        if u.hand_size_error_cm >= 1.0 {
+            failures.push(format!(
+                "{}: hand size estimated {:.2} cm for {:.2} cm",
+                u.name, u.estimated_hand_size_cm, u.true_hand_size_cm
+            ));
+        }
     }
 
     for u in &report.users {
@@ -88,12 +88,13 @@ fn default_population_reproduces_the_thesis_claims() {
     }
 
     let s = &report.summary;
-    assert!(
-        s.personalized.frame_error < s.fixed.frame_error,
-        "personalized {:.2} deg vs fixed {:.2} deg per frame",
-        s.personalized.frame_error,
-        s.fixed.frame_error
-    );
+    if s.personalized.frame_error >= s.fixed.frame_error {
+        failures.push(format!(
+            "personalized {:.2} deg vs fixed {:.2} deg per frame",
+            s.personalized.frame_error, s.fixed.frame_error
+        ));
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
 #[test]
