@@ -1,0 +1,474 @@
+//! The streaming wire format, typed: parsing client text frames and writing server
+//! frames. Pure (no socket, no async); the session and both ends of the tools use it.
+//!
+//! Client → server, one JSON object per text frame:
+//! - a frame: `{"seq": 17, "s": [5 numbers], "t": 123.4}`, `seq` a non-negative integer,
+//!   `s` raw or normalized sensor values (as the calibration says), thumb first, `t`
+//!   optional client time, echoed untouched;
+//! - a control message: `{"type": "config", "estimator": "euclidean" | "likelihood"}`.
+//!
+//! Unknown fields are refused, not ignored.
+//!
+//! Server → client, one text frame per client text frame, in arrival order:
+//! - `{"seq": 17, "angles": [[j1, j2, j3] x 5], "ratios": {"<motion>": r}, "t": 123.4}`;
+//! - `{"type": "config", "estimator": "euclidean"}` acknowledging a control message;
+//! - `{"type": "error", "seq": 17, "code": "invalid_input", "detail": "..."}` for a frame
+//!   that could not be answered (`seq` present when it could be read); the session goes on.
+use crate::estimation::{EstimatorKind, JointAngles, Sensors};
+use serde::de::{self, Deserializer, SeqAccess, Visitor};
+use serde::ser::{SerializeMap, Serializer};
+use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
+use std::fmt;
+
+/// Stable error codes of error frames.
+pub mod codes {
+    /// Malformed JSON, unknown or missing fields, wrong number of sensors, values out of
+    /// range, or a binary message.
+    pub const INVALID_INPUT: &str = "invalid_input";
+    /// The estimator refused the frame or did not produce finite angles.
+    pub const ESTIMATION_FAILED: &str = "estimation_failed";
+}
+
+/// Raw glove values are 12-bit (METHOD.md "Setting"); anything else is not a reading.
+pub const RAW_RANGE: (f64, f64) = (0.0, 4095.0);
+/// Normalized values are MCP-equivalent degrees (eq 2.6, targets 0..90). A bent finger
+/// stays well inside this range; a value outside it is a broken sensor or raw values
+/// sent to a calibration that expects normalized ones (METHOD.md section 9: out-of-range
+/// input is refused, not clamped).
+pub const NORMALIZED_RANGE: (f64, f64) = (-180.0, 360.0);
+
+/// One parsed client text frame.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ClientMessage {
+    Frame(ClientFrame),
+    Config { estimator: EstimatorKind },
+}
+
+/// A frame of sensor values to estimate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClientFrame {
+    pub seq: u64,
+    pub s: Sensors,
+    /// Client time, echoed as received (integer or float).
+    pub t: Option<serde_json::Number>,
+}
+
+/// Why a client text frame was refused; becomes an error frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameError {
+    /// The frame's `seq` when it could be read.
+    pub seq: Option<u64>,
+    pub code: &'static str,
+    pub detail: String,
+}
+
+impl FrameError {
+    pub fn invalid(seq: Option<u64>, detail: impl Into<String>) -> FrameError {
+        FrameError {
+            seq,
+            code: codes::INVALID_INPUT,
+            detail: detail.into(),
+        }
+    }
+}
+
+impl fmt::Display for FrameError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.code, self.detail)
+    }
+}
+
+/// The fields any client message may carry; which combination is valid is checked after.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Incoming<'a> {
+    #[serde(rename = "type", borrow, default)]
+    kind: Option<Cow<'a, str>>,
+    #[serde(default)]
+    seq: Option<u64>,
+    #[serde(default, deserialize_with = "sensors_opt")]
+    s: Option<Sensors>,
+    #[serde(default)]
+    t: Option<serde_json::Number>,
+    #[serde(default)]
+    estimator: Option<EstimatorKind>,
+}
+
+fn sensors_opt<'de, D: Deserializer<'de>>(de: D) -> Result<Option<Sensors>, D::Error> {
+    de.deserialize_seq(SensorsVisitor).map(Some)
+}
+
+/// Reads exactly five finite numbers without allocating.
+struct SensorsVisitor;
+
+impl<'de> Visitor<'de> for SensorsVisitor {
+    type Value = Sensors;
+
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str("a list of 5 sensor values, thumb first")
+    }
+
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Sensors, A::Error> {
+        let mut v = [0.0f64; 5];
+        let mut n = 0usize;
+        while let Some(x) = seq.next_element::<f64>()? {
+            if n < 5 {
+                v[n] = x;
+            }
+            n += 1;
+        }
+        if n != 5 {
+            return Err(de::Error::custom(format_args!(
+                "\"s\" must hold 5 sensor values (thumb first), got {n}"
+            )));
+        }
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(de::Error::custom(format_args!(
+                "\"s\": value {i} is not a finite number"
+            )));
+        }
+        Ok(Sensors::from(v))
+    }
+}
+
+/// Best effort: the `seq` of a frame that failed to parse, for the error frame.
+fn salvage_seq(text: &str) -> Option<u64> {
+    #[derive(Deserialize)]
+    struct SeqOnly {
+        seq: Option<u64>,
+    }
+    serde_json::from_str::<SeqOnly>(text)
+        .ok()
+        .and_then(|s| s.seq)
+}
+
+/// Parses one client text frame.
+pub fn parse_client(text: &str) -> Result<ClientMessage, FrameError> {
+    let m: Incoming = serde_json::from_str(text)
+        .map_err(|e| FrameError::invalid(salvage_seq(text), format!("bad frame: {e}")))?;
+    match m.kind.as_deref() {
+        None => {
+            if m.estimator.is_some() {
+                return Err(FrameError::invalid(
+                    m.seq,
+                    "\"estimator\" belongs in a {\"type\": \"config\"} message, not in a frame",
+                ));
+            }
+            let seq = m
+                .seq
+                .ok_or_else(|| FrameError::invalid(None, "a frame needs \"seq\""))?;
+            let s = m.s.ok_or_else(|| {
+                FrameError::invalid(Some(seq), "a frame needs \"s\": 5 sensor values")
+            })?;
+            Ok(ClientMessage::Frame(ClientFrame { seq, s, t: m.t }))
+        }
+        Some("config") => {
+            if m.s.is_some() || m.t.is_some() || m.seq.is_some() {
+                return Err(FrameError::invalid(
+                    m.seq,
+                    "a config message holds only \"type\" and \"estimator\"",
+                ));
+            }
+            let estimator = m.estimator.ok_or_else(|| {
+                FrameError::invalid(
+                    None,
+                    "a config message needs \"estimator\": \"likelihood\" or \"euclidean\"",
+                )
+            })?;
+            Ok(ClientMessage::Config { estimator })
+        }
+        Some(other) => Err(FrameError::invalid(
+            m.seq,
+            format!("unknown message type {other:?}: the only control message is \"config\""),
+        )),
+    }
+}
+
+/// Checks every value of `s` lies in `range`; `what` says which kind of values they are.
+pub fn check_range(seq: u64, s: &Sensors, range: (f64, f64), what: &str) -> Result<(), FrameError> {
+    match s.iter().position(|v| *v < range.0 || *v > range.1) {
+        None => Ok(()),
+        Some(i) => Err(FrameError::invalid(
+            Some(seq),
+            format!(
+                "sensor {i} ({what}) is {}, outside [{}, {}]",
+                s[i], range.0, range.1
+            ),
+        )),
+    }
+}
+
+/// An answered frame, ready to serialize (borrows the estimate and motion names).
+pub struct EstimateOut<'a> {
+    pub seq: u64,
+    pub angles: &'a JointAngles,
+    pub motion_names: &'a [String],
+    pub ratios: &'a [f64],
+    pub t: Option<&'a serde_json::Number>,
+}
+
+impl Serialize for EstimateOut<'_> {
+    fn serialize<S: Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
+        let mut m = ser.serialize_map(Some(if self.t.is_some() { 4 } else { 3 }))?;
+        m.serialize_entry("seq", &self.seq)?;
+        m.serialize_entry(
+            "angles",
+            &crate::estimation::wire::angles::to_rows(self.angles),
+        )?;
+        m.serialize_entry(
+            "ratios",
+            &Ratios {
+                names: self.motion_names,
+                values: self.ratios,
+            },
+        )?;
+        if let Some(t) = self.t {
+            m.serialize_entry("t", t)?;
+        }
+        m.end()
+    }
+}
+
+struct Ratios<'a> {
+    names: &'a [String],
+    values: &'a [f64],
+}
+
+impl Serialize for Ratios<'_> {
+    fn serialize<S: Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
+        let mut m = ser.serialize_map(Some(self.names.len()))?;
+        for (n, v) in self.names.iter().zip(self.values) {
+            m.serialize_entry(n, v)?;
+        }
+        m.end()
+    }
+}
+
+#[derive(Serialize)]
+struct ErrorOut<'a> {
+    #[serde(rename = "type")]
+    kind: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    seq: Option<u64>,
+    code: &'a str,
+    detail: &'a str,
+}
+
+#[derive(Serialize)]
+struct ConfigOut {
+    #[serde(rename = "type")]
+    kind: &'static str,
+    estimator: EstimatorKind,
+}
+
+/// Writes an answered frame into `buf` (cleared first). The caller checks that every
+/// number is finite: serde_json would write NaN as `null`.
+pub fn write_estimate(buf: &mut Vec<u8>, out: &EstimateOut<'_>) {
+    buf.clear();
+    // Writing plain numbers and strings into a Vec cannot fail.
+    serde_json::to_writer(&mut *buf, out).expect("serialize estimate");
+}
+
+pub fn write_error(buf: &mut Vec<u8>, e: &FrameError) {
+    buf.clear();
+    let out = ErrorOut {
+        kind: "error",
+        seq: e.seq,
+        code: e.code,
+        detail: &e.detail,
+    };
+    serde_json::to_writer(&mut *buf, &out).expect("serialize error frame");
+}
+
+pub fn write_config(buf: &mut Vec<u8>, estimator: EstimatorKind) {
+    buf.clear();
+    let out = ConfigOut {
+        kind: "config",
+        estimator,
+    };
+    serde_json::to_writer(&mut *buf, &out).expect("serialize config frame");
+}
+
+/// A server text frame as a client reads it (for `handfit replay` and tests).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServerFrame {
+    #[serde(rename = "type", default, skip_serializing_if = "Option::is_none")]
+    pub kind: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seq: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angles: Option<[[f64; 3]; 5]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ratios: Option<std::collections::BTreeMap<String, f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub t: Option<serde_json::Number>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub code: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detail: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimator: Option<EstimatorKind>,
+}
+
+/// Writes a client frame (for the tools).
+pub fn write_client_frame(buf: &mut Vec<u8>, seq: u64, s: &Sensors, t: Option<u64>) {
+    #[derive(Serialize)]
+    struct Out {
+        seq: u64,
+        s: [f64; 5],
+        #[serde(skip_serializing_if = "Option::is_none")]
+        t: Option<u64>,
+    }
+    buf.clear();
+    let out = Out {
+        seq,
+        s: (*s).into(),
+        t,
+    };
+    serde_json::to_writer(&mut *buf, &out).expect("serialize client frame");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(text: &str) -> ClientFrame {
+        match parse_client(text).unwrap() {
+            ClientMessage::Frame(f) => f,
+            other => panic!("not a frame: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn parses_a_frame_with_and_without_time() {
+        let f = frame(r#"{"seq": 17, "s": [1, 2.5, 3, 4, 5]}"#);
+        assert_eq!(f.seq, 17);
+        assert_eq!(f.s, Sensors::new(1.0, 2.5, 3.0, 4.0, 5.0));
+        assert_eq!(f.t, None);
+        let f = frame(r#"{"s": [0,0,0,0,0], "t": 1700000000123, "seq": 0}"#);
+        assert_eq!(f.t.unwrap().to_string(), "1700000000123");
+    }
+
+    #[test]
+    fn parses_config() {
+        assert_eq!(
+            parse_client(r#"{"type": "config", "estimator": "euclidean"}"#).unwrap(),
+            ClientMessage::Config {
+                estimator: EstimatorKind::Euclidean
+            }
+        );
+    }
+
+    #[test]
+    fn wrong_sensor_count_says_how_many() {
+        let e = parse_client(r#"{"seq": 3, "s": [1, 2, 3, 4]}"#).unwrap_err();
+        assert_eq!(e.seq, Some(3));
+        assert_eq!(e.code, codes::INVALID_INPUT);
+        assert!(
+            e.detail.contains("5 sensor values") && e.detail.contains("got 4"),
+            "{e}"
+        );
+        let e = parse_client(r#"{"seq": 3, "s": [1, 2, 3, 4, 5, 6]}"#).unwrap_err();
+        assert!(e.detail.contains("got 6"), "{e}");
+    }
+
+    #[test]
+    fn refuses_unknown_fields_and_non_finite_numbers() {
+        let e = parse_client(r#"{"seq": 1, "s": [1,2,3,4,5], "x": 1}"#).unwrap_err();
+        assert!(e.detail.contains("unknown field `x`"), "{e}");
+        assert_eq!(e.seq, Some(1), "the seq is still read for the error frame");
+        let e = parse_client(r#"{"seq": 4, "s": [1e999,2,3,4,5]}"#).unwrap_err();
+        assert_eq!(e.seq, Some(4));
+        assert!(e.detail.contains("number out of range"), "{e}");
+    }
+
+    #[test]
+    fn refuses_malformed_and_incomplete_messages() {
+        assert!(
+            parse_client("{")
+                .unwrap_err()
+                .detail
+                .starts_with("bad frame")
+        );
+        assert!(parse_client("[1,2]").is_err());
+        let e = parse_client(r#"{"seq": 5}"#).unwrap_err();
+        assert_eq!(e.seq, Some(5));
+        assert!(e.detail.contains("needs \"s\""));
+        assert!(
+            parse_client(r#"{"s": [1,2,3,4,5]}"#)
+                .unwrap_err()
+                .detail
+                .contains("seq")
+        );
+        assert!(parse_client(r#"{"seq": -1, "s": [1,2,3,4,5]}"#).is_err());
+        let e = parse_client(r#"{"type": "config", "estimator": "fast"}"#).unwrap_err();
+        assert!(e.detail.contains("unknown variant `fast`"), "{e}");
+        let e = parse_client(r#"{"type": "hello"}"#).unwrap_err();
+        assert!(e.detail.contains("unknown message type"), "{e}");
+        let e = parse_client(r#"{"type": "config"}"#).unwrap_err();
+        assert!(e.detail.contains("needs \"estimator\""), "{e}");
+        let e =
+            parse_client(r#"{"seq": 1, "s": [1,2,3,4,5], "estimator": "euclidean"}"#).unwrap_err();
+        assert!(e.detail.contains("config"), "{e}");
+    }
+
+    #[test]
+    fn range_check_names_the_sensor() {
+        let s = Sensors::new(0.0, 10.0, 5000.0, 0.0, 0.0);
+        let e = check_range(9, &s, RAW_RANGE, "raw").unwrap_err();
+        assert_eq!(e.seq, Some(9));
+        assert!(
+            e.detail.contains("sensor 2") && e.detail.contains("5000"),
+            "{e}"
+        );
+        assert!(check_range(9, &Sensors::repeat(4095.0), RAW_RANGE, "raw").is_ok());
+    }
+
+    #[test]
+    fn writes_estimates_errors_and_config() {
+        let mut buf = Vec::new();
+        let angles = JointAngles::from_fn(|i, j| (i * 3 + j) as f64);
+        let names = ["standard".to_string(), "tripod".to_string()];
+        let t: serde_json::Number = 12.into();
+        write_estimate(
+            &mut buf,
+            &EstimateOut {
+                seq: 7,
+                angles: &angles,
+                motion_names: &names,
+                ratios: &[0.25, 0.75],
+                t: Some(&t),
+            },
+        );
+        let back: ServerFrame = serde_json::from_slice(&buf).unwrap();
+        assert_eq!(back.seq, Some(7));
+        assert_eq!(back.angles.unwrap()[1], [3.0, 4.0, 5.0]);
+        assert_eq!(back.ratios.unwrap()["tripod"], 0.75);
+        assert_eq!(back.t.unwrap().as_u64(), Some(12));
+
+        write_error(&mut buf, &FrameError::invalid(None, "nope"));
+        let v: serde_json::Value = serde_json::from_slice(&buf).unwrap();
+        assert_eq!(
+            v,
+            serde_json::json!({"type": "error", "code": "invalid_input", "detail": "nope"})
+        );
+
+        write_config(&mut buf, EstimatorKind::Likelihood);
+        let v: serde_json::Value = serde_json::from_slice(&buf).unwrap();
+        assert_eq!(
+            v,
+            serde_json::json!({"type": "config", "estimator": "likelihood"})
+        );
+    }
+
+    #[test]
+    fn client_frames_round_trip() {
+        let mut buf = Vec::new();
+        let s = Sensors::new(1.5, 2.0, 3.0, 4.0, 5.0);
+        write_client_frame(&mut buf, 42, &s, Some(99));
+        let f = frame(std::str::from_utf8(&buf).unwrap());
+        assert_eq!((f.seq, f.s, f.t.unwrap().as_u64()), (42, s, Some(99)));
+    }
+}

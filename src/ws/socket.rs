@@ -1,0 +1,348 @@
+//! The upgrade handler and the socket loop: checks before upgrading, then one task per
+//! session that reads a frame, answers it inline through [`Session`], pings a silent
+//! client, closes on shutdown, and records the session when it ends. Close codes are
+//! listed in the [module header](super).
+use super::session::{Outcome, Session};
+use super::{Refused, Slot};
+use crate::app::AppState;
+use crate::estimation::EstimatorKind;
+use crate::store::{LoadedCalibration, SessionRecord};
+use axum::extract::ws::{
+    CloseFrame, Message, WebSocket, WebSocketUpgrade, close_code,
+    rejection::WebSocketUpgradeRejection,
+};
+use axum::extract::{Path, State};
+use axum::http::{HeaderMap, Uri, header};
+use axum::response::{IntoResponse, Response};
+use futures_util::{Sink, SinkExt, Stream};
+use std::collections::VecDeque;
+use std::pin::Pin;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::task::Poll;
+use std::time::Duration;
+use tokio::time::Instant;
+use tokio_tungstenite::tungstenite;
+
+/// Read buffer per connection. Frames are under 100 bytes, so 4 KiB reads many at once,
+/// where tungstenite's 128 KiB default would make each idle session cost ~130 KiB.
+const READ_BUFFER: usize = 4 * 1024;
+/// Bound on tungstenite's own write buffer; the session's queue is the real bound, this
+/// only guards against a frame piling up behind one that would not go out.
+const MAX_WRITE_BUFFER: usize = 256 * 1024;
+/// How long a closing session waits for its close frame to go out and be answered.
+const CLOSE_GRACE: Duration = Duration::from_secs(2);
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StreamQuery {
+    /// A client token, for browsers that cannot set `Authorization` on a WebSocket.
+    token: Option<String>,
+}
+
+/// `GET /v1/calibrations/{id}/stream`.
+pub async fn upgrade(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    uri: Uri,
+    headers: HeaderMap,
+    ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
+) -> Response {
+    match admit(&state, &id, &uri, &headers).await {
+        Ok((calibration, slot)) => match ws {
+            Ok(ws) => ws
+                .read_buffer_size(READ_BUFFER)
+                .write_buffer_size(0)
+                .max_write_buffer_size(MAX_WRITE_BUFFER)
+                .max_message_size(state.config.ws_max_message)
+                .max_frame_size(state.config.ws_max_message)
+                .on_upgrade(move |socket| run(socket, state, calibration, slot)),
+            Err(rejection) => ApiError::invalid_input(format!(
+                "this route needs a WebSocket upgrade request: {rejection}"
+            ))
+            .into_response(),
+        },
+        Err(e) => e.into_response(),
+    }
+}
+
+use crate::http::ApiError;
+
+/// Every check that can refuse the session, in order, before upgrading.
+async fn admit(
+    state: &AppState,
+    id: &str,
+    uri: &Uri,
+    headers: &HeaderMap,
+) -> Result<(Arc<LoadedCalibration>, Slot), ApiError> {
+    let query = axum::extract::Query::<StreamQuery>::try_from_uri(uri)
+        .map_err(|e| ApiError::invalid_input(format!("query: {}", e.body_text())))?;
+    crate::http::check_client_token(state, headers, query.token.as_deref())?;
+    if let Some(origin) = headers.get(header::ORIGIN) {
+        let allowed = origin.to_str().is_ok_and(|o| {
+            let o = o.trim_end_matches('/');
+            state
+                .config
+                .allowed_origins
+                .iter()
+                .any(|a| a.trim_end_matches('/').eq_ignore_ascii_case(o))
+        });
+        if !allowed {
+            return Err(ApiError::forbidden(format!(
+                "origin {:?} is not in the allowed origins",
+                String::from_utf8_lossy(origin.as_bytes())
+            )));
+        }
+    }
+    let calibration = state
+        .models
+        .get(&state.store, id)
+        .await?
+        .ok_or_else(|| ApiError::not_found(format!("no calibration {id}")))?;
+    let slot = state.sessions.admit(id).map_err(|r| match r {
+        Refused::Full { max } => ApiError::too_many_sessions(max),
+        Refused::ShuttingDown => ApiError::unavailable("the server is shutting down"),
+    })?;
+    Ok((calibration, slot))
+}
+
+/// How a session ended: the close code to record and, when the server closes, the
+/// close frame to send.
+enum End {
+    /// The client sent a close frame (its code, or 1005 when it gave none).
+    ByClient(u16),
+    /// The connection went away without a close frame.
+    Dropped,
+    /// The server closes with this code and reason; `handshake`: wait for the client's
+    /// answering close frame (when the client can still be expected to read).
+    ByServer {
+        code: u16,
+        reason: &'static str,
+        handshake: bool,
+    },
+}
+
+enum Event {
+    Incoming(Message),
+    ReadFailed(axum::Error),
+    Eof,
+    WriteFailed(axum::Error),
+    Shutdown,
+    Timer,
+}
+
+async fn run(
+    mut socket: WebSocket,
+    state: AppState,
+    calibration: Arc<LoadedCalibration>,
+    slot: Slot,
+) {
+    state.metrics.session_opened();
+    let mut session = Session::new(calibration, EstimatorKind::default());
+    let mut queue = VecDeque::new();
+    let end = drive(&mut socket, &mut session, &mut queue, &state, &slot).await;
+    let close_code = match end {
+        End::ByClient(code) => {
+            // tungstenite has queued the answering close frame; send it.
+            let _ = tokio::time::timeout(CLOSE_GRACE, socket.flush()).await;
+            code
+        }
+        End::Dropped => close_code::ABNORMAL,
+        End::ByServer {
+            code,
+            reason,
+            handshake,
+        } => {
+            let _ = tokio::time::timeout(CLOSE_GRACE, async {
+                for m in queue.drain(..) {
+                    socket.feed(m).await?;
+                }
+                socket
+                    .send(Message::Close(Some(CloseFrame {
+                        code,
+                        reason: reason.into(),
+                    })))
+                    .await?;
+                if handshake {
+                    // Read until the client's answering close (or the connection ends).
+                    while let Some(Ok(_)) = futures_util::StreamExt::next(&mut socket).await {}
+                }
+                Ok::<(), axum::Error>(())
+            })
+            .await;
+            code
+        }
+    };
+    drop(socket);
+    let record = SessionRecord {
+        id: slot.id.clone(),
+        calibration_id: session.calibration_id().to_string(),
+        started_at: slot.started_at.clone(),
+        ended_at: super::now_rfc3339(),
+        frames: session.frames(),
+        errors: session.errors(),
+        close_code: Some(close_code),
+    };
+    if let Err(e) = state.store.record_session(&record).await {
+        tracing::error!(session = %record.id, error = ?e, "could not record the session");
+    }
+    state.metrics.session_closed();
+    tracing::info!(
+        session = %record.id,
+        calibration = %record.calibration_id,
+        frames = record.frames,
+        errors = record.errors,
+        out_of_order = session.out_of_order(),
+        close_code,
+        "stream session ended"
+    );
+    // Frees the place only now, so `Sessions::closed` means "closed and recorded".
+    drop(slot);
+}
+
+/// The session loop: one event at a time, writes driven alongside reads.
+async fn drive(
+    socket: &mut WebSocket,
+    session: &mut Session,
+    queue: &mut VecDeque<Message>,
+    state: &AppState,
+    slot: &Slot,
+) -> End {
+    let idle = state.config.ws_idle_timeout;
+    let send_queue = state.config.ws_send_queue.max(1);
+    let mut last_seen = Instant::now();
+    let mut pinged = false;
+    let timer = tokio::time::sleep_until(last_seen + idle);
+    tokio::pin!(timer);
+    let shutdown = slot.shutdown_token().cancelled();
+    tokio::pin!(shutdown);
+    let mut unflushed = false;
+
+    loop {
+        let event = std::future::poll_fn(|cx| {
+            // Hand queued answers to the socket as far as it takes them.
+            while !queue.is_empty() {
+                match Pin::new(&mut *socket).poll_ready(cx) {
+                    Poll::Ready(Ok(())) => {
+                        let m = queue.pop_front().expect("queue is not empty");
+                        if let Err(e) = Pin::new(&mut *socket).start_send(m) {
+                            return Poll::Ready(Event::WriteFailed(e));
+                        }
+                        unflushed = true;
+                    }
+                    Poll::Ready(Err(e)) => return Poll::Ready(Event::WriteFailed(e)),
+                    Poll::Pending => break,
+                }
+            }
+            if unflushed {
+                match Pin::new(&mut *socket).poll_flush(cx) {
+                    Poll::Ready(Ok(())) => unflushed = false,
+                    Poll::Ready(Err(e)) => return Poll::Ready(Event::WriteFailed(e)),
+                    Poll::Pending => {}
+                }
+            }
+            if shutdown.as_mut().poll(cx).is_ready() {
+                return Poll::Ready(Event::Shutdown);
+            }
+            if timer.as_mut().poll(cx).is_ready() {
+                return Poll::Ready(Event::Timer);
+            }
+            match Pin::new(&mut *socket).poll_next(cx) {
+                Poll::Ready(Some(Ok(m))) => Poll::Ready(Event::Incoming(m)),
+                Poll::Ready(Some(Err(e))) => Poll::Ready(Event::ReadFailed(e)),
+                Poll::Ready(None) => Poll::Ready(Event::Eof),
+                Poll::Pending => Poll::Pending,
+            }
+        })
+        .await;
+
+        match event {
+            Event::Incoming(m) => {
+                last_seen = Instant::now();
+                pinged = false;
+                let outcome = match m {
+                    Message::Text(text) => session.on_text(text.as_str()),
+                    Message::Binary(_) => session.on_binary(),
+                    Message::Ping(_) | Message::Pong(_) => continue,
+                    Message::Close(frame) => {
+                        return End::ByClient(frame.map_or(close_code::STATUS, |f| f.code));
+                    }
+                };
+                match outcome {
+                    Outcome::Estimated => {
+                        slot.counters.frames.fetch_add(1, Ordering::Relaxed);
+                        state.metrics.frame_estimated(last_seen.elapsed());
+                    }
+                    Outcome::Refused(code) => {
+                        slot.counters.errors.fetch_add(1, Ordering::Relaxed);
+                        state.metrics.error(code);
+                    }
+                    Outcome::Configured => {}
+                }
+                if queue.len() >= send_queue {
+                    queue.clear();
+                    return End::ByServer {
+                        code: close_code::POLICY,
+                        reason: "not reading: too many answers waiting",
+                        handshake: false,
+                    };
+                }
+                queue.push_back(Message::Text(session.output().into()));
+            }
+            Event::Timer => {
+                let now = Instant::now();
+                if now >= last_seen + idle * 2 {
+                    return End::ByServer {
+                        code: close_code::POLICY,
+                        reason: "idle: no message or pong in time",
+                        handshake: false,
+                    };
+                }
+                if now >= last_seen + idle && !pinged {
+                    pinged = true;
+                    queue.push_back(Message::Ping(Default::default()));
+                    timer.as_mut().reset(last_seen + idle * 2);
+                } else if pinged {
+                    timer.as_mut().reset(last_seen + idle * 2);
+                } else {
+                    timer.as_mut().reset(last_seen + idle);
+                }
+            }
+            Event::Shutdown => {
+                return End::ByServer {
+                    code: close_code::AWAY,
+                    reason: "server shutting down",
+                    handshake: true,
+                };
+            }
+            Event::ReadFailed(e) => return classify_read_error(e),
+            Event::Eof => return End::Dropped,
+            Event::WriteFailed(e) => {
+                tracing::debug!(error = %e, "stream session: write failed");
+                return End::Dropped;
+            }
+        }
+    }
+}
+
+fn classify_read_error(e: axum::Error) -> End {
+    let inner = e.into_inner();
+    match inner.downcast_ref::<tungstenite::Error>() {
+        Some(tungstenite::Error::Capacity(_)) => End::ByServer {
+            code: close_code::SIZE,
+            reason: "message too big",
+            handshake: false,
+        },
+        Some(tungstenite::Error::Protocol(_)) => End::ByServer {
+            code: close_code::PROTOCOL,
+            reason: "WebSocket protocol error",
+            handshake: false,
+        },
+        Some(tungstenite::Error::Utf8(_)) => End::ByServer {
+            code: close_code::INVALID,
+            reason: "text frame is not UTF-8",
+            handshake: false,
+        },
+        _ => End::Dropped,
+    }
+}
