@@ -15,6 +15,7 @@
 //! - `{"type": "error", "seq": 17, "code": "invalid_input", "detail": "..."}` for a frame
 //!   that could not be answered (`seq` present when it could be read); the session goes on.
 use crate::estimation::{EstimatorKind, JointAngles, Sensors};
+use crate::http::input;
 use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use serde::ser::{SerializeMap, Serializer};
 use serde::{Deserialize, Serialize};
@@ -30,13 +31,12 @@ pub mod codes {
     pub const ESTIMATION_FAILED: &str = "estimation_failed";
 }
 
-/// Raw glove values are 12-bit (METHOD.md "Setting"); anything else is not a reading.
-pub const RAW_RANGE: (f64, f64) = (0.0, 4095.0);
-/// Normalized values are MCP-equivalent degrees (eq 2.6, targets 0..90). A bent finger
-/// stays well inside this range; a value outside it is a broken sensor or raw values
-/// sent to a calibration that expects normalized ones (METHOD.md section 9: out-of-range
-/// input is refused, not clamped).
-pub const NORMALIZED_RANGE: (f64, f64) = (-180.0, 360.0);
+/// Raw glove values are 12-bit; the same bounds as the REST API (see
+/// [`crate::http::input`], where the decision is written down).
+pub const RAW_RANGE: (f64, f64) = (input::RAW_MIN, input::RAW_MAX);
+/// Normalized values are MCP-equivalent degrees (eq 2.6); same bounds as the REST API.
+/// Out-of-range input is refused, not clamped (METHOD.md section 9).
+pub const NORMALIZED_RANGE: (f64, f64) = (input::NORMALIZED_MIN, input::NORMALIZED_MAX);
 
 /// One parsed client text frame.
 #[derive(Debug, Clone, PartialEq)]
