@@ -561,7 +561,7 @@ async fn a_client_that_stops_reading_is_closed_and_others_are_served() {
                 return n;
             }
             n += 1;
-            if n % 256 == 0 {
+            if n.is_multiple_of(256) {
                 let live = sessions(&server).await["live"].as_array().unwrap().len();
                 if live == 0 {
                     return n;

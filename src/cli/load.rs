@@ -43,7 +43,7 @@ pub struct LoadArgs {
     #[arg(long, env = "HANDFIT_CLIENT_TOKEN")]
     pub token: Option<String>,
     /// Hand size of the simulated user when a calibration is created.
-    #[arg(long, default_value_t = 18.0)]
+    #[arg(long, default_value_t = 19.0)]
     pub hand_size: f64,
     /// Connections opened at once while setting up.
     #[arg(long, default_value_t = 32)]
@@ -86,7 +86,7 @@ pub async fn run(args: LoadArgs) -> Result<(), CliError> {
     let http = reqwest::Client::builder()
         .timeout(Duration::from_secs(30))
         .build()?;
-    let person = SimPerson::new(args.hand_size, 7);
+    let person = SimPerson::new(args.hand_size, 1);
     let calibration = match &args.calibration {
         Some(id) => id.clone(),
         None => {
@@ -338,7 +338,7 @@ fn report(all: &[SessionStats], args: &LoadArgs, wall: f64) -> Result<(), CliErr
         problems.push("some frames were dropped, reordered or failed".to_string());
     }
     if let Some(limit) = args.max_p99_ms
-        && !(p99 <= limit)
+        && (p99.is_nan() || p99 > limit)
     {
         problems.push(format!("p99 latency {p99:.3} ms is over {limit} ms"));
     }

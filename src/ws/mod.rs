@@ -17,9 +17,9 @@
 //! | 1000 | answer to a client's own close |
 //! | 1001 | the server is shutting down (every live session gets it) |
 //! | 1002 | the client broke the WebSocket protocol (e.g. unmasked frames) |
+//! | 1007 | a text message that is not UTF-8 |
 //! | 1008 | policy: silent for twice `--ws-idle-timeout` (it is pinged after one), or not reading its answers (more than `--ws-send-queue` answers waiting) |
 //! | 1009 | a message over `--ws-max-message` bytes (64 KiB by default) |
-//! | 1011 | the server failed unexpectedly |
 //!
 //! Bad frames, binary messages included, never close the session: each gets an error
 //! frame. Flow control: the server answers every frame before reading much further, so

@@ -166,3 +166,128 @@ impl Session {
         self.last_seq
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimation::{Model, Normalization, fit_base_person};
+    use crate::sim::{CANDIDATE_2, SimPerson};
+    use crate::ws::protocol::ServerFrame;
+    use std::sync::OnceLock;
+
+    fn model() -> Model {
+        static MODEL: OnceLock<Model> = OnceLock::new();
+        MODEL
+            .get_or_init(|| {
+                let rec = SimPerson::new(18.0, 3).recording("base", &CANDIDATE_2, 6, 3);
+                let (bp, _) = fit_base_person(&rec).expect("fit");
+                Model::new(&bp.motions).expect("model")
+            })
+            .clone()
+    }
+
+    fn session(normalization: Option<Normalization>) -> Session {
+        let cal = LoadedCalibration {
+            id: "cal".into(),
+            user: "u".into(),
+            model: model(),
+            normalization,
+        };
+        Session::new(Arc::new(cal), EstimatorKind::Likelihood)
+    }
+
+    fn answer(s: &Session) -> ServerFrame {
+        serde_json::from_str(s.output()).expect("the output is a server frame")
+    }
+
+    #[test]
+    fn a_frame_is_estimated_and_its_seq_and_time_echoed() {
+        let mut s = session(None);
+        assert_eq!(
+            s.on_text(r#"{"seq": 4, "s": [20, 30, 30, 30, 25], "t": 1.5}"#),
+            Outcome::Estimated
+        );
+        let a = answer(&s);
+        assert_eq!(a.seq, Some(4));
+        assert_eq!(a.t.and_then(|t| t.as_f64()), Some(1.5));
+        let ratios = a.ratios.unwrap();
+        assert_eq!(ratios.len(), 4);
+        assert!((ratios.values().sum::<f64>() - 1.0).abs() < 1e-9);
+        assert!(a.angles.unwrap().iter().flatten().all(|v| v.is_finite()));
+        assert_eq!((s.frames(), s.errors(), s.last_seq()), (1, 0, Some(4)));
+    }
+
+    #[test]
+    fn repeated_and_backward_seqs_are_answered_and_counted() {
+        let mut s = session(None);
+        for seq in [1, 2, 2, 0, 3] {
+            let text = format!(r#"{{"seq": {seq}, "s": [20, 30, 30, 30, 25]}}"#);
+            assert_eq!(s.on_text(&text), Outcome::Estimated);
+            assert_eq!(answer(&s).seq, Some(seq));
+        }
+        assert_eq!(
+            (s.frames(), s.out_of_order(), s.last_seq()),
+            (5, 2, Some(3))
+        );
+    }
+
+    #[test]
+    fn config_switches_the_estimator_and_is_acknowledged() {
+        let mut s = session(None);
+        let frame = r#"{"seq": 1, "s": [20, 30, 30, 30, 25]}"#;
+        s.on_text(frame);
+        let likelihood = answer(&s).ratios.unwrap();
+        assert_eq!(
+            s.on_text(r#"{"type": "config", "estimator": "euclidean"}"#),
+            Outcome::Configured
+        );
+        assert_eq!(s.estimator(), EstimatorKind::Euclidean);
+        assert_eq!(answer(&s).estimator, Some(EstimatorKind::Euclidean));
+        s.on_text(frame);
+        let euclidean = answer(&s).ratios.unwrap();
+        // Eqs 2.8-2.9: only the two nearest of the four motions get a weight.
+        assert_eq!(euclidean.values().filter(|r| **r == 0.0).count(), 2);
+        assert_ne!(euclidean, likelihood);
+    }
+
+    #[test]
+    fn bad_frames_are_refused_counted_and_the_session_goes_on() {
+        let mut s = session(None);
+        let r = s.on_text(r#"{"seq": 9, "s": [1, 2]}"#);
+        assert_eq!(r, Outcome::Refused(protocol::codes::INVALID_INPUT));
+        let a = answer(&s);
+        assert_eq!((a.kind.as_deref(), a.seq), (Some("error"), Some(9)));
+        assert_eq!(s.on_binary(), Outcome::Refused("invalid_input"));
+        // Raw 12-bit values sent to a calibration that expects normalized ones.
+        assert!(matches!(
+            s.on_text(r#"{"seq": 10, "s": [2000, 2000, 2000, 2000, 2000]}"#),
+            Outcome::Refused(_)
+        ));
+        assert_eq!(
+            s.on_text(r#"{"seq": 11, "s": [20, 30, 30, 30, 25]}"#),
+            Outcome::Estimated
+        );
+        assert_eq!((s.frames(), s.errors()), (1, 3));
+    }
+
+    #[test]
+    fn raw_frames_are_range_checked_then_normalized() {
+        // S = 0.05 s - 10 (eq 2.6): raw 600 is normalized 20.
+        let n = Normalization {
+            coefficients: [[0.05, -10.0]; 5],
+        };
+        let mut raw = session(Some(n));
+        assert!(matches!(
+            raw.on_text(r#"{"seq": 1, "s": [600, 600, 600, 600, 5000]}"#),
+            Outcome::Refused(_)
+        ));
+        assert!(raw.output().contains("sensor 4"), "{}", raw.output());
+        assert_eq!(
+            raw.on_text(r#"{"seq": 2, "s": [600, 800, 800, 800, 700]}"#),
+            Outcome::Estimated
+        );
+        let mut normalized = session(None);
+        normalized.on_text(r#"{"seq": 2, "s": [20, 30, 30, 30, 25]}"#);
+        assert_eq!(answer(&raw).angles, answer(&normalized).angles);
+    }
+}
