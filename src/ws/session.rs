@@ -1,0 +1,293 @@
+//! The per-session state machine: one calibration's shared model, the chosen estimator,
+//! counters and the last sequence number. No socket and no async: it turns one client
+//! text frame into one server text frame, and is tested directly.
+//!
+//! Sequence numbers: every frame is answered, in arrival order, with its own `seq`
+//! echoed. A `seq` that is not greater than the highest seen so far (repeated or going
+//! backwards) is answered like any other and counted in [`Session::out_of_order`]; the
+//! server neither reorders nor drops frames, since the client knows best what a
+//! reconnect or a replay means.
+use super::protocol::{self, ClientMessage, EstimateOut, FrameError};
+use crate::estimation::EstimatorKind;
+use crate::store::LoadedCalibration;
+use std::sync::Arc;
+
+/// What one client text frame produced; the text is in [`Session::output`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// A frame was estimated.
+    Estimated,
+    /// A config message was applied and acknowledged.
+    Configured,
+    /// The frame was refused with an error frame, with this code.
+    Refused(&'static str),
+}
+
+pub struct Session {
+    calibration: Arc<LoadedCalibration>,
+    estimator: EstimatorKind,
+    frames: u64,
+    errors: u64,
+    out_of_order: u64,
+    last_seq: Option<u64>,
+    /// The last answer, reused from frame to frame.
+    out: Vec<u8>,
+}
+
+impl Session {
+    pub fn new(calibration: Arc<LoadedCalibration>, estimator: EstimatorKind) -> Session {
+        Session {
+            calibration,
+            estimator,
+            frames: 0,
+            errors: 0,
+            out_of_order: 0,
+            last_seq: None,
+            out: Vec::with_capacity(512),
+        }
+    }
+
+    /// Handles one client text frame; the answer is then in [`Session::output`].
+    pub fn on_text(&mut self, text: &str) -> Outcome {
+        match protocol::parse_client(text) {
+            Ok(ClientMessage::Config { estimator }) => {
+                self.estimator = estimator;
+                protocol::write_config(&mut self.out, estimator);
+                Outcome::Configured
+            }
+            Ok(ClientMessage::Frame(f)) => {
+                self.note_seq(f.seq);
+                match self.estimate(&f) {
+                    Ok(()) => {
+                        self.frames += 1;
+                        Outcome::Estimated
+                    }
+                    Err(e) => self.refuse(&e),
+                }
+            }
+            Err(e) => self.refuse(&e),
+        }
+    }
+
+    /// Binary messages carry nothing this protocol knows: refused, the session goes on.
+    pub fn on_binary(&mut self) -> Outcome {
+        self.refuse(&FrameError::invalid(
+            None,
+            "binary messages are not part of the protocol: send JSON text frames",
+        ))
+    }
+
+    fn refuse(&mut self, e: &FrameError) -> Outcome {
+        self.errors += 1;
+        protocol::write_error(&mut self.out, e);
+        Outcome::Refused(e.code)
+    }
+
+    fn note_seq(&mut self, seq: u64) {
+        match self.last_seq {
+            Some(last) if seq <= last => self.out_of_order += 1,
+            _ => self.last_seq = Some(seq),
+        }
+    }
+
+    fn estimate(&mut self, f: &protocol::ClientFrame) -> Result<(), FrameError> {
+        let cal = &*self.calibration;
+        let s = match &cal.normalization {
+            Some(n) => {
+                protocol::check_range(f.seq, &f.s, protocol::RAW_RANGE, "raw")?;
+                let s = n.apply(&f.s); // eq 2.6
+                protocol::check_range(
+                    f.seq,
+                    &s,
+                    protocol::NORMALIZED_RANGE,
+                    "after this calibration's normalization",
+                )?;
+                s
+            }
+            None => {
+                protocol::check_range(f.seq, &f.s, protocol::NORMALIZED_RANGE, "normalized")?;
+                f.s
+            }
+        };
+        let est = cal
+            .model
+            .estimate(&s, self.estimator)
+            .map_err(|e| FrameError {
+                seq: Some(f.seq),
+                code: protocol::codes::ESTIMATION_FAILED,
+                detail: e.to_string(),
+            })?;
+        // serde_json writes a NaN as `null`: never send one where a number belongs.
+        if est.angles.iter().chain(&est.ratios).any(|v| !v.is_finite()) {
+            return Err(FrameError {
+                seq: Some(f.seq),
+                code: protocol::codes::ESTIMATION_FAILED,
+                detail: "the estimate is not finite for these sensor values".into(),
+            });
+        }
+        protocol::write_estimate(
+            &mut self.out,
+            &EstimateOut {
+                seq: f.seq,
+                angles: &est.angles,
+                motion_names: cal.model.motion_names(),
+                ratios: &est.ratios,
+                t: f.t.as_ref(),
+            },
+        );
+        Ok(())
+    }
+
+    /// The JSON text answering the last frame.
+    pub fn output(&self) -> &str {
+        // Only serde_json writes into `out`, and it writes UTF-8.
+        std::str::from_utf8(&self.out).expect("serde_json writes UTF-8")
+    }
+
+    pub fn calibration_id(&self) -> &str {
+        &self.calibration.id
+    }
+    pub fn estimator(&self) -> EstimatorKind {
+        self.estimator
+    }
+    /// Frames answered with an estimate.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+    /// Frames answered with an error frame.
+    pub fn errors(&self) -> u64 {
+        self.errors
+    }
+    /// Frames whose `seq` was not above every earlier one.
+    pub fn out_of_order(&self) -> u64 {
+        self.out_of_order
+    }
+    pub fn last_seq(&self) -> Option<u64> {
+        self.last_seq
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimation::{Model, Normalization, fit_base_person};
+    use crate::sim::{CANDIDATE_2, SimPerson};
+    use crate::ws::protocol::ServerFrame;
+    use std::sync::OnceLock;
+
+    fn model() -> Model {
+        static MODEL: OnceLock<Model> = OnceLock::new();
+        MODEL
+            .get_or_init(|| {
+                let rec = SimPerson::new(18.0, 3).recording("base", &CANDIDATE_2, 6, 3);
+                let (bp, _) = fit_base_person(&rec).expect("fit");
+                Model::new(&bp.motions).expect("model")
+            })
+            .clone()
+    }
+
+    fn session(normalization: Option<Normalization>) -> Session {
+        let cal = LoadedCalibration {
+            id: "cal".into(),
+            user: "u".into(),
+            model: model(),
+            normalization,
+        };
+        Session::new(Arc::new(cal), EstimatorKind::Likelihood)
+    }
+
+    fn answer(s: &Session) -> ServerFrame {
+        serde_json::from_str(s.output()).expect("the output is a server frame")
+    }
+
+    #[test]
+    fn a_frame_is_estimated_and_its_seq_and_time_echoed() {
+        let mut s = session(None);
+        assert_eq!(
+            s.on_text(r#"{"seq": 4, "s": [20, 30, 30, 30, 25], "t": 1.5}"#),
+            Outcome::Estimated
+        );
+        let a = answer(&s);
+        assert_eq!(a.seq, Some(4));
+        assert_eq!(a.t.and_then(|t| t.as_f64()), Some(1.5));
+        let ratios = a.ratios.unwrap();
+        assert_eq!(ratios.len(), 4);
+        assert!((ratios.values().sum::<f64>() - 1.0).abs() < 1e-9);
+        assert!(a.angles.unwrap().iter().flatten().all(|v| v.is_finite()));
+        assert_eq!((s.frames(), s.errors(), s.last_seq()), (1, 0, Some(4)));
+    }
+
+    #[test]
+    fn repeated_and_backward_seqs_are_answered_and_counted() {
+        let mut s = session(None);
+        for seq in [1, 2, 2, 0, 3] {
+            let text = format!(r#"{{"seq": {seq}, "s": [20, 30, 30, 30, 25]}}"#);
+            assert_eq!(s.on_text(&text), Outcome::Estimated);
+            assert_eq!(answer(&s).seq, Some(seq));
+        }
+        assert_eq!(
+            (s.frames(), s.out_of_order(), s.last_seq()),
+            (5, 2, Some(3))
+        );
+    }
+
+    #[test]
+    fn config_switches_the_estimator_and_is_acknowledged() {
+        let mut s = session(None);
+        let frame = r#"{"seq": 1, "s": [20, 30, 30, 30, 25]}"#;
+        s.on_text(frame);
+        let likelihood = answer(&s).ratios.unwrap();
+        assert_eq!(
+            s.on_text(r#"{"type": "config", "estimator": "euclidean"}"#),
+            Outcome::Configured
+        );
+        assert_eq!(s.estimator(), EstimatorKind::Euclidean);
+        assert_eq!(answer(&s).estimator, Some(EstimatorKind::Euclidean));
+        s.on_text(frame);
+        let euclidean = answer(&s).ratios.unwrap();
+        // Eqs 2.8-2.9: only the two nearest of the four motions get a weight.
+        assert_eq!(euclidean.values().filter(|r| **r == 0.0).count(), 2);
+        assert_ne!(euclidean, likelihood);
+    }
+
+    #[test]
+    fn bad_frames_are_refused_counted_and_the_session_goes_on() {
+        let mut s = session(None);
+        let r = s.on_text(r#"{"seq": 9, "s": [1, 2]}"#);
+        assert_eq!(r, Outcome::Refused(protocol::codes::INVALID_INPUT));
+        let a = answer(&s);
+        assert_eq!((a.kind.as_deref(), a.seq), (Some("error"), Some(9)));
+        assert_eq!(s.on_binary(), Outcome::Refused("invalid_input"));
+        // Raw 12-bit values sent to a calibration that expects normalized ones.
+        assert!(matches!(
+            s.on_text(r#"{"seq": 10, "s": [2000, 2000, 2000, 2000, 2000]}"#),
+            Outcome::Refused(_)
+        ));
+        assert_eq!(
+            s.on_text(r#"{"seq": 11, "s": [20, 30, 30, 30, 25]}"#),
+            Outcome::Estimated
+        );
+        assert_eq!((s.frames(), s.errors()), (1, 3));
+    }
+
+    #[test]
+    fn raw_frames_are_range_checked_then_normalized() {
+        // S = 0.05 s - 10 (eq 2.6): raw 600 is normalized 20.
+        let n = Normalization {
+            coefficients: [[0.05, -10.0]; 5],
+        };
+        let mut raw = session(Some(n));
+        assert!(matches!(
+            raw.on_text(r#"{"seq": 1, "s": [600, 600, 600, 600, 5000]}"#),
+            Outcome::Refused(_)
+        ));
+        assert!(raw.output().contains("sensor 4"), "{}", raw.output());
+        assert_eq!(
+            raw.on_text(r#"{"seq": 2, "s": [600, 800, 800, 800, 700]}"#),
+            Outcome::Estimated
+        );
+        let mut normalized = session(None);
+        normalized.on_text(r#"{"seq": 2, "s": [20, 30, 30, 30, 25]}"#);
+        assert_eq!(answer(&raw).angles, answer(&normalized).angles);
+    }
+}
