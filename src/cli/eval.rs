@@ -5,8 +5,8 @@
 use super::CliError;
 use crate::estimation::{EstimatorKind, FINGERS, JointAngles, Recording};
 use crate::sim::eval::{
-    CaptureRequest, Curves, EvalConfig, EvalReport, MethodResult, Population, UserResult,
-    run_experiment_with, steps,
+    CaptureRequest, Curves, EvalConfig, EvalReport, MethodResult, Population, Replication,
+    UserResult, replicate, run_experiment_with, steps,
 };
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -42,6 +42,10 @@ pub struct EvalArgs {
     /// Seed of the simulated population.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Also repeat the simulated experiment on this many independent populations
+    /// (seeds `seed`, `seed + 1`, ...) and print how its claims hold across them.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    populations: u64,
     #[arg(long, value_enum, default_value_t = EstimatorArg::Likelihood)]
     estimator: EstimatorArg,
     /// Points on normalized time for the thesis's error.
@@ -153,13 +157,100 @@ pub fn run(args: EvalArgs) -> Result<(), CliError> {
         plot(path, curves)?;
         eprintln!("plot written to {}", path.display());
     }
+    let replication = if args.populations > 1 {
+        if !args.base.is_empty() {
+            return Err(
+                "--populations repeats the simulated experiment; it cannot be used with recordings"
+                    .into(),
+            );
+        }
+        let bar = indicatif::ProgressBar::new(args.populations);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} populations ({elapsed})")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        let r = replicate(&config, args.populations as usize, &mut |_| bar.inc(1));
+        bar.finish_and_clear();
+        Some(r?)
+    } else {
+        None
+    };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        match &replication {
+            Some(r) => println!(
+                "{}",
+                serde_json::to_string_pretty(
+                    &serde_json::json!({ "report": report, "replication": r })
+                )?
+            ),
+            None => println!("{}", serde_json::to_string_pretty(&report)?),
+        }
     } else {
         print!("{}", render(&report));
+        if let Some(r) = &replication {
+            print!("{}", render_replication(r));
+        }
         eprintln!("experiment took {:.2} s", started.elapsed().as_secs_f64());
     }
     Ok(())
+}
+
+fn render_replication(r: &Replication) -> String {
+    let mut out = String::new();
+    let n = r.populations.len();
+    let first = r.populations.first().map_or(0, |p| p.seed);
+    let _ = writeln!(
+        out,
+        "\nReplication over {n} simulated populations (seeds {first}..{}): per-frame error [deg]",
+        first + n as u64 - 1
+    );
+    let _ = writeln!(
+        out,
+        "{:>6} {:>12} {:>8} {:>8} {:>8} {:>10}",
+        "seed", "max h err", "pers", "fixed", "curl", "pers-fixed"
+    );
+    for p in &r.populations {
+        let max = p
+            .inside_hand_size_errors_cm
+            .iter()
+            .copied()
+            .fold(0.0, f64::max);
+        let s = &p.summary;
+        let _ = writeln!(
+            out,
+            "{:>6} {:>9.2} cm {:>8.2} {:>8.2} {:>8.2} {:>+10.2}{}",
+            p.seed,
+            max,
+            s.personalized.frame_error,
+            s.fixed.frame_error,
+            s.curl.frame_error,
+            s.personalized_minus_fixed.frame_error,
+            if p.refused > 0 {
+                format!("  ({} refused)", p.refused)
+            } else {
+                String::new()
+            }
+        );
+    }
+    let _ = writeln!(
+        out,
+        "hand size, users inside the base range: {} of {} below 1.0 cm; median {:.2}, 90th percentile {:.2}, max {:.2} cm; every inside user below 1.0 cm in {} of {n} populations",
+        r.inside_below_1cm,
+        r.inside_users,
+        r.median_inside_error_cm,
+        r.p90_inside_error_cm,
+        r.max_inside_error_cm,
+        r.populations_all_inside_below_1cm
+    );
+    let _ = writeln!(
+        out,
+        "per-frame error, mean over populations: personalized {:.2}, fixed {:.2}, curl {:.2} deg; personalized beats fixed in {} of {n} populations",
+        r.personalized_frame_error,
+        r.fixed_frame_error,
+        r.curl_frame_error,
+        r.populations_personalized_better
+    );
+    out
 }
 
 const FINGER_NAMES: [&str; FINGERS] = ["thumb", "index", "middle", "ring", "little"];

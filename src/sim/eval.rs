@@ -812,3 +812,123 @@ mod tests {
         assert_eq!(a.row(4), fist_angles.row(4) * 0.0);
     }
 }
+
+/// Headline figures of one simulated population (one seed).
+#[derive(Debug, Clone, Serialize)]
+pub struct PopulationFigures {
+    pub seed: u64,
+    /// Hand-size errors (cm) of the users whose true size is inside the base range.
+    pub inside_hand_size_errors_cm: Vec<f64>,
+    /// Users whose calibration was refused.
+    pub refused: usize,
+    pub summary: Summary,
+}
+
+/// The experiment repeated on independent simulated populations.
+///
+/// One population of three base persons says little on its own: each base person's
+/// own deviation from the average hand (finger proportions, glove fit) moves the
+/// hand-size line of eq 3.1, and with it every user's estimate. Claims about the
+/// method are made over many populations; one population's tables show its workings.
+#[derive(Debug, Clone, Serialize)]
+pub struct Replication {
+    pub populations: Vec<PopulationFigures>,
+    /// Users inside the base range, over all populations, and how many of them had a
+    /// hand-size error below 1.0 cm.
+    pub inside_users: usize,
+    pub inside_below_1cm: usize,
+    /// Populations in which every user inside the base range is below 1.0 cm.
+    pub populations_all_inside_below_1cm: usize,
+    pub median_inside_error_cm: f64,
+    /// Nearest-rank 90th percentile.
+    pub p90_inside_error_cm: f64,
+    pub max_inside_error_cm: f64,
+    /// Per-frame error of each method, mean over populations (degrees).
+    pub personalized_frame_error: f64,
+    pub fixed_frame_error: f64,
+    pub curl_frame_error: f64,
+    /// Populations in which personalized beats fixed in mean per-frame error.
+    pub populations_personalized_better: usize,
+}
+
+/// Runs the simulated experiment of `config` on `populations` populations, seeds
+/// `config.seed`, `config.seed + 1`, ...; calls `step` after each.
+pub fn replicate(
+    config: &EvalConfig,
+    populations: usize,
+    step: &mut dyn FnMut(u64),
+) -> Result<Replication, EvalError> {
+    if !matches!(config.population, Population::Simulated { .. }) {
+        return Err(EvalError::Invalid(
+            "replication needs a simulated population, not recordings".into(),
+        ));
+    }
+    if populations == 0 {
+        return Err(EvalError::Invalid(
+            "replication needs at least one population".into(),
+        ));
+    }
+    let mut figures = Vec::with_capacity(populations);
+    for k in 0..populations {
+        let seed = config.seed.wrapping_add(k as u64);
+        let run = EvalConfig {
+            seed,
+            capture: None,
+            ..config.clone()
+        };
+        let report = run_experiment(&run)?;
+        figures.push(PopulationFigures {
+            seed,
+            inside_hand_size_errors_cm: report
+                .users
+                .iter()
+                .filter(|u| u.inside_base_range)
+                .map(|u| u.hand_size_error_cm)
+                .collect(),
+            refused: report.refused.len(),
+            summary: report.summary,
+        });
+        step(seed);
+    }
+    let mut inside: Vec<f64> = figures
+        .iter()
+        .flat_map(|f| f.inside_hand_size_errors_cm.iter().copied())
+        .collect();
+    inside.sort_by(f64::total_cmp);
+    let rank = |q: f64| -> f64 {
+        if inside.is_empty() {
+            return 0.0;
+        }
+        let i = ((q * inside.len() as f64).ceil() as usize).clamp(1, inside.len()) - 1;
+        inside[i]
+    };
+    let median = if inside.is_empty() {
+        0.0
+    } else if inside.len() % 2 == 1 {
+        inside[inside.len() / 2]
+    } else {
+        (inside[inside.len() / 2 - 1] + inside[inside.len() / 2]) / 2.0
+    };
+    let n = figures.len() as f64;
+    let mean =
+        |pick: &dyn Fn(&Summary) -> f64| figures.iter().map(|f| pick(&f.summary)).sum::<f64>() / n;
+    Ok(Replication {
+        inside_users: inside.len(),
+        inside_below_1cm: inside.iter().filter(|e| **e < 1.0).count(),
+        populations_all_inside_below_1cm: figures
+            .iter()
+            .filter(|f| f.inside_hand_size_errors_cm.iter().all(|e| *e < 1.0))
+            .count(),
+        median_inside_error_cm: median,
+        p90_inside_error_cm: rank(0.9),
+        max_inside_error_cm: inside.last().copied().unwrap_or(0.0),
+        personalized_frame_error: mean(&|s| s.personalized.frame_error),
+        fixed_frame_error: mean(&|s| s.fixed.frame_error),
+        curl_frame_error: mean(&|s| s.curl.frame_error),
+        populations_personalized_better: figures
+            .iter()
+            .filter(|f| f.summary.personalized.frame_error < f.summary.fixed.frame_error)
+            .count(),
+        populations: figures,
+    })
+}
