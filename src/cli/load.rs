@@ -287,7 +287,11 @@ async fn drive(
     }
     // Frames never answered are failures, whatever the cause.
     st.failed += st.sent.saturating_sub(st.answered);
-    let _ = tokio::time::timeout(Duration::from_secs(2), ws.close(None)).await;
+    let _ = tokio::time::timeout(
+        Duration::from_secs(2),
+        ws.close(Some(client::normal_close())),
+    )
+    .await;
     st
 }
 
@@ -373,7 +377,11 @@ async fn idle(
                     _ = stop.cancelled() => break,
                 }
             }
-            let _ = tokio::time::timeout(Duration::from_secs(2), ws.close(None)).await;
+            let _ = tokio::time::timeout(
+                Duration::from_secs(2),
+                ws.close(Some(client::normal_close())),
+            )
+            .await;
             true
         });
     }

@@ -124,7 +124,11 @@ pub async fn run(args: ReplayArgs) -> Result<(), CliError> {
     }
     out.flush()?;
     bar.finish_and_clear();
-    let _ = tokio::time::timeout(Duration::from_secs(2), ws.close(None)).await;
+    let _ = tokio::time::timeout(
+        Duration::from_secs(2),
+        ws.close(Some(client::normal_close())),
+    )
+    .await;
     eprintln!("{total} frames streamed to calibration {calibration}, {refused} refused");
     if !summary.is_empty() {
         eprintln!("mean absolute joint-angle error (degrees):");

@@ -218,3 +218,12 @@ mod tests {
         assert_eq!(metric(text, "missing"), None);
     }
 }
+
+/// The close frame the tools end a finished session with (1000, normal), so the
+/// server records how it ended.
+pub fn normal_close() -> tokio_tungstenite::tungstenite::protocol::CloseFrame {
+    tokio_tungstenite::tungstenite::protocol::CloseFrame {
+        code: tokio_tungstenite::tungstenite::protocol::frame::coding::CloseCode::Normal,
+        reason: "done".into(),
+    }
+}
