@@ -189,6 +189,15 @@ pub fn calibration_body(user: &str, fist: &[Sensors]) -> serde_json::Value {
     serde_json::json!({ "user": user, "fist": fist, "mode": "personalized" })
 }
 
+/// The close frame the tools end a finished session with (1000, normal), so the
+/// server records how it ended.
+pub fn normal_close() -> tokio_tungstenite::tungstenite::protocol::CloseFrame {
+    tokio_tungstenite::tungstenite::protocol::CloseFrame {
+        code: tokio_tungstenite::tungstenite::protocol::frame::coding::CloseCode::Normal,
+        reason: "done".into(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -216,14 +225,5 @@ mod tests {
         );
         assert_eq!(metric(text, "handfit_sessions_open"), Some(3.0));
         assert_eq!(metric(text, "missing"), None);
-    }
-}
-
-/// The close frame the tools end a finished session with (1000, normal), so the
-/// server records how it ended.
-pub fn normal_close() -> tokio_tungstenite::tungstenite::protocol::CloseFrame {
-    tokio_tungstenite::tungstenite::protocol::CloseFrame {
-        code: tokio_tungstenite::tungstenite::protocol::frame::coding::CloseCode::Normal,
-        reason: "done".into(),
     }
 }
