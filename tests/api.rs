@@ -4,7 +4,9 @@
 
 mod common;
 
-use common::{TestServer, assert_no_null, expect_problem, formula_profile, formula_recording};
+use common::{
+    TestServer, assert_no_null, expect_problem, formula_profile, formula_recording, unique,
+};
 use reqwest::Method;
 use serde_json::{Value, json};
 
@@ -43,6 +45,22 @@ async fn base_count(server: &TestServer) -> usize {
     body["base_persons"].as_array().unwrap().len()
 }
 
+/// Calibrations listed, up to the listing's maximum.
+async fn calibration_count(server: &TestServer) -> usize {
+    let body: Value = server
+        .get(&format!("/v1/calibrations?limit={MAX_LIST}"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    body["calibrations"].as_array().unwrap().len()
+}
+
+/// The most calibrations one listing returns.
+const MAX_LIST: usize = 1000;
+
 async fn post_base_raw(server: &TestServer, body: String) -> reqwest::Response {
     server
         .admin(Method::POST, "/v1/base-persons")
@@ -56,7 +74,15 @@ async fn post_base_raw(server: &TestServer, body: String) -> reqwest::Response {
 #[tokio::test]
 async fn base_person_lifecycle() {
     let server = TestServer::start();
-    let rec = formula_recording("lifecycle-a", 18.1);
+    let before = base_count(&server).await;
+    let [h_a, h_b, h_other] = server.free_hand_sizes([18.1, 19.4, 21.0]).await;
+    let (name_a, name_b, name_b2, name_c) = (
+        unique("lifecycle-a"),
+        unique("lifecycle-b"),
+        unique("lifecycle-b2"),
+        unique("lifecycle-c"),
+    );
+    let rec = formula_recording(&name_a, h_a);
     let resp = server
         .admin(Method::POST, "/v1/base-persons")
         .json(&json!({ "recording": rec }))
@@ -69,8 +95,8 @@ async fn base_person_lifecycle() {
     assert_no_null(&created, "$");
     let id = created["id"].as_str().unwrap().to_string();
     assert_eq!(location, format!("/v1/base-persons/{id}"));
-    assert_eq!(created["name"], "lifecycle-a");
-    assert_eq!(created["hand_size_cm"], 18.1);
+    assert_eq!(created["name"], name_a.as_str());
+    assert_eq!(created["hand_size_cm"], h_a);
     assert!(
         created["diagnostics"]["motions"]["standard"].is_object(),
         "{created}"
@@ -96,17 +122,20 @@ async fn base_person_lifecycle() {
         .await
         .unwrap();
     let items = list["base_persons"].as_array().unwrap();
-    assert_eq!(items.len(), 1);
-    assert_eq!(items[0]["id"], id.as_str());
+    assert_eq!(items.len(), before + 1);
+    let item = items
+        .iter()
+        .find(|i| i["id"] == id.as_str())
+        .unwrap_or_else(|| panic!("{id} not listed: {list}"));
     for key in ["name", "hand_size_cm", "motions", "created_at"] {
-        assert!(items[0].get(key).is_some(), "summary lacks {key}: {list}");
+        assert!(item.get(key).is_some(), "summary lacks {key}: {list}");
     }
 
     // The fitted profile uploads as a profile (the form GET returns) under a new name
     // and hand size.
     let mut profile = got["profile"].clone();
-    profile["name"] = json!("lifecycle-b");
-    profile["hand_size_cm"] = json!(19.4);
+    profile["name"] = json!(name_b);
+    profile["hand_size_cm"] = json!(h_b);
     let resp = server
         .admin(Method::POST, "/v1/base-persons")
         .json(&json!({ "profile": profile }))
@@ -120,7 +149,7 @@ async fn base_person_lifecycle() {
 
     // Same name: 409; same hand size: 409; nothing added.
     let mut same_name = profile.clone();
-    same_name["hand_size_cm"] = json!(21.0);
+    same_name["hand_size_cm"] = json!(h_other);
     let resp = server
         .admin(Method::POST, "/v1/base-persons")
         .json(&json!({ "profile": same_name }))
@@ -129,7 +158,7 @@ async fn base_person_lifecycle() {
         .unwrap();
     expect_problem(resp, 409, "conflict").await;
     let mut same_size = profile.clone();
-    same_size["name"] = json!("lifecycle-c");
+    same_size["name"] = json!(name_c);
     let resp = server
         .admin(Method::POST, "/v1/base-persons")
         .json(&json!({ "profile": same_size }))
@@ -138,11 +167,11 @@ async fn base_person_lifecycle() {
         .unwrap();
     let p = expect_problem(resp, 409, "conflict").await;
     assert!(p["detail"].as_str().unwrap().contains("hand size"), "{p}");
-    assert_eq!(base_count(&server).await, 2);
+    assert_eq!(base_count(&server).await, before + 2);
 
     // PUT replaces (renaming to a taken name is a conflict).
     let mut renamed = profile.clone();
-    renamed["name"] = json!("lifecycle-a");
+    renamed["name"] = json!(name_a);
     let resp = server
         .admin(Method::PUT, &format!("/v1/base-persons/{b_id}"))
         .json(&json!({ "profile": renamed }))
@@ -151,7 +180,7 @@ async fn base_person_lifecycle() {
         .unwrap();
     expect_problem(resp, 409, "conflict").await;
     let mut replaced = profile.clone();
-    replaced["name"] = json!("lifecycle-b2");
+    replaced["name"] = json!(name_b2);
     let resp = server
         .admin(Method::PUT, &format!("/v1/base-persons/{b_id}"))
         .json(&json!({ "profile": replaced }))
@@ -160,7 +189,7 @@ async fn base_person_lifecycle() {
         .unwrap();
     assert_eq!(resp.status(), 200);
     let r: Value = resp.json().await.unwrap();
-    assert_eq!(r["name"], "lifecycle-b2");
+    assert_eq!(r["name"], name_b2.as_str());
     assert_eq!(r["id"], b_id.as_str());
     assert_eq!(r["created_at"], b["created_at"]);
 
@@ -190,14 +219,18 @@ async fn base_person_lifecycle() {
         .await
         .unwrap();
     expect_problem(resp, 404, "not_found").await;
-    assert_eq!(base_count(&server).await, 1);
+    assert_eq!(base_count(&server).await, before + 1);
 }
 
 /// Every bad base-person body: a clear 4xx problem, and nothing stored.
 #[tokio::test]
 async fn bad_base_person_bodies_are_refused() {
     let server = TestServer::start();
-    let rec = formula_recording("bad-input", 18.0);
+    let before = base_count(&server).await;
+    let [h, h_profile] = server.free_hand_sizes([18.0, 20.0]).await;
+    // The hand size as the body spells it, for the case that breaks it.
+    let h_field = format!("\"hand_size_cm\":{}", json!(h));
+    let rec = formula_recording(&unique("bad-input"), h);
     let with = |f: &dyn Fn(&mut Value)| {
         let mut r = rec.clone();
         f(&mut r);
@@ -233,7 +266,7 @@ async fn bad_base_person_bodies_are_refused() {
         ),
         (
             "a number that is not finite",
-            valid.replacen("\"hand_size_cm\":18.0", "\"hand_size_cm\":1e999", 1),
+            valid.replacen(&h_field, "\"hand_size_cm\":1e999", 1),
             "out of range",
         ),
         (
@@ -280,7 +313,7 @@ async fn bad_base_person_bodies_are_refused() {
         ("no fist frames", with(&|r| r["fist"] = json!([])), "fist"),
     ];
     assert!(
-        valid.contains("\"hand_size_cm\":18.0"),
+        valid.contains(&h_field),
         "template has the hand size to break"
     );
     for (what, body, needle) in cases {
@@ -303,7 +336,7 @@ async fn bad_base_person_bodies_are_refused() {
     expect_problem(resp, 415, "unsupported_media_type").await;
     assert_eq!(
         base_count(&server).await,
-        0,
+        before,
         "a refused body stored something"
     );
 
@@ -312,19 +345,20 @@ async fn bad_base_person_bodies_are_refused() {
     assert_eq!(ok.status(), 201);
     let stored: Value = ok.json().await.unwrap();
     let mut profile = stored["profile"].clone();
-    profile["name"] = json!("bad-profile");
-    profile["hand_size_cm"] = json!(20.0);
+    profile["name"] = json!(unique("bad-profile"));
+    profile["hand_size_cm"] = json!(h_profile);
     profile["motions"]["standard"]["points"][0]["cov"][0][1] = json!(1234.5);
     let resp = post_base_raw(&server, json!({ "profile": profile }).to_string()).await;
     let p = expect_problem(resp, 400, "invalid_input").await;
     assert!(p["detail"].as_str().unwrap().contains("symmetric"), "{p}");
-    assert_eq!(base_count(&server).await, 1);
+    assert_eq!(base_count(&server).await, before + 1);
 }
 
 #[tokio::test]
 async fn body_over_the_limit_is_413() {
     use std::io::{Read, Write};
     let server = TestServer::start();
+    let before = base_count(&server).await;
     // Announce 9 MiB, over the default 8 MiB: the answer comes before the body is read
     // (a client sending it all would meet a closed connection).
     let addr = server.url.trim_start_matches("http://").to_string();
@@ -359,12 +393,13 @@ async fn body_over_the_limit_is_413() {
         body["detail"].as_str().unwrap().contains("8388608"),
         "{body}"
     );
-    assert_eq!(base_count(&server).await, 0);
+    assert_eq!(base_count(&server).await, before);
 }
 
 #[tokio::test]
 async fn admin_writes_need_the_admin_token() {
     let server = TestServer::start();
+    let before = base_count(&server).await;
     // Small bodies: the server answers 401 before reading a body, and a large one would
     // still be in flight when it closes the connection.
     let body = json!({ "recording": { "name": "auth" } });
@@ -406,21 +441,18 @@ async fn admin_writes_need_the_admin_token() {
             .unwrap();
         expect_problem(resp, 401, "unauthorized").await;
     }
-    assert_eq!(base_count(&server).await, 0);
+    assert_eq!(base_count(&server).await, before);
 }
 
 #[tokio::test]
 async fn client_tokens_guard_client_endpoints() {
-    let server = TestServer::start_with(
+    let Some(server) = TestServer::start_local_only(
+        "sets HANDFIT_CLIENT_TOKENS",
         &["--no-default-profiles"],
         &[("HANDFIT_CLIENT_TOKENS", "tok-one, tok-two")],
-    );
-    if !server.is_local() {
-        eprintln!(
-            "client_tokens_guard_client_endpoints: needs its own server; not run against HANDFIT_TEST_URL"
-        );
+    ) else {
         return;
-    }
+    };
     let resp = server.get("/v1/base-persons").send().await.unwrap();
     expect_problem(resp, 401, "unauthorized").await;
     let resp = server
@@ -454,20 +486,17 @@ async fn client_tokens_guard_client_endpoints() {
 
 #[tokio::test]
 async fn cors_allows_only_configured_origins() {
-    let server = TestServer::start_with(
+    let Some(server) = TestServer::start_local_only(
+        "sets --allowed-origins",
         &[
             "--no-default-profiles",
             "--allowed-origins",
             "https://admin.example",
         ],
         &[],
-    );
-    if !server.is_local() {
-        eprintln!(
-            "cors_allows_only_configured_origins: needs its own server; not run against HANDFIT_TEST_URL"
-        );
+    ) else {
         return;
-    }
+    };
     let preflight = |origin: &'static str| {
         server
             .client
@@ -512,9 +541,57 @@ async fn cors_allows_only_configured_origins() {
     assert!(get.headers().get("access-control-allow-origin").is_none());
 }
 
+/// Ten normalized frames rising through the formula profiles' range.
+fn frames() -> Vec<Value> {
+    (0..10)
+        .map(|k| {
+            json!(
+                (0..5)
+                    .map(|i| 12.0 * k as f64 + i as f64)
+                    .collect::<Vec<f64>>()
+            )
+        })
+        .collect()
+}
+
+/// Estimates: one per frame, in order, both estimators, no nulls, a ratio for each of
+/// the formula profiles' two motions.
+async fn check_estimates(server: &TestServer, cal_id: &str, frames: &[Value]) {
+    for estimator in ["likelihood", "euclidean"] {
+        let resp = server
+            .post(&format!("/v1/calibrations/{cal_id}/estimate"))
+            .json(&json!({ "frames": frames, "estimator": estimator }))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(resp.status(), 200);
+        let out: Value = resp.json().await.unwrap();
+        assert_no_null(&out, "$");
+        let est = out["estimates"].as_array().unwrap();
+        assert_eq!(est.len(), frames.len());
+        for e in est {
+            let rows = e["angles"].as_array().unwrap();
+            assert_eq!(rows.len(), 5);
+            assert!(rows.iter().all(|r| r.as_array().unwrap().len() == 3));
+            let ratios = e["ratios"].as_object().unwrap();
+            assert_eq!(ratios.len(), 2, "{e}");
+            let sum: f64 = ratios.values().map(|r| r.as_f64().unwrap()).sum();
+            assert!((sum - 1.0).abs() < 1e-6, "ratios sum to {sum}");
+        }
+    }
+}
+
+/// The personalized path from nothing: refused with fewer than two base persons, then
+/// built from exactly the three uploaded here.
 #[tokio::test]
-async fn calibration_estimate_and_listing() {
-    let server = TestServer::start();
+async fn personalized_calibration_from_an_empty_database() {
+    let Some(server) = TestServer::start_local_only(
+        "needs a fresh empty database (counts from zero base persons)",
+        &["--no-default-profiles"],
+        &[],
+    ) else {
+        return;
+    };
     let fist = fist(18.6);
 
     // No base persons, then one: a personalized calibration is refused.
@@ -539,7 +616,46 @@ async fn calibration_estimate_and_listing() {
 
     let b = upload_profile(&server, "cal-b", 18.1).await;
     let c = upload_profile(&server, "cal-c", 20.5).await;
-    let ids = [a.clone(), b.clone(), c.clone()];
+    let ids = [a, b, c];
+
+    let hsm: Value = server
+        .get("/v1/hand-size-model")
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_no_null(&hsm, "$");
+    assert_eq!(hsm["points"].as_array().unwrap().len(), 3);
+
+    let resp = server
+        .post("/v1/calibrations")
+        .json(&body)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 201);
+    let cal: Value = resp.json().await.unwrap();
+    assert_no_null(&cal, "$");
+    let used = cal["base_persons"].as_array().unwrap();
+    assert!(!used.is_empty());
+    for u in used {
+        assert!(ids.contains(&u["id"].as_str().unwrap().to_string()), "{u}");
+    }
+    check_estimates(&server, cal["id"].as_str().unwrap(), &frames()).await;
+}
+
+#[tokio::test]
+async fn calibration_estimate_and_listing() {
+    let server = TestServer::start();
+    let before = base_count(&server).await;
+    let fist = fist(18.6);
+    let (user, other_user) = (unique("u1"), unique("u2"));
+    let [h_a, h_b, h_c] = server.free_hand_sizes([17.0, 18.1, 20.5]).await;
+    let a = upload_profile(&server, &unique("cal-a"), h_a).await;
+    let b = upload_profile(&server, &unique("cal-b"), h_b).await;
+    let c = upload_profile(&server, &unique("cal-c"), h_c).await;
 
     let hsm: Value = server
         .get("/v1/hand-size-model")
@@ -554,8 +670,10 @@ async fn calibration_estimate_and_listing() {
         hsm["a"].is_f64() && hsm["b"].is_f64() && hsm["r2"].is_f64(),
         "{hsm}"
     );
-    assert_eq!(hsm["points"].as_array().unwrap().len(), 3);
+    assert_eq!(hsm["points"].as_array().unwrap().len(), before + 3);
 
+    // A personalized calibration over whatever base persons the server holds.
+    let body = json!({ "user": user, "fist": fist, "mode": "personalized" });
     let resp = server
         .post("/v1/calibrations")
         .json(&body)
@@ -568,16 +686,30 @@ async fn calibration_estimate_and_listing() {
     assert_no_null(&cal, "$");
     let cal_id = cal["id"].as_str().unwrap().to_string();
     assert_eq!(location, format!("/v1/calibrations/{cal_id}"));
-    assert_eq!(cal["user"], "u1");
+    assert_eq!(cal["user"], user.as_str());
     assert!(
         cal["hand_size_cm"].is_f64() && cal["extrapolated"].is_boolean(),
         "{cal}"
     );
     assert!(cal["model"]["motions"]["standard"].is_object(), "{cal}");
+    let stored: Value = server
+        .get("/v1/base-persons")
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let stored: Vec<&str> = stored["base_persons"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["id"].as_str().unwrap())
+        .collect();
     let used = cal["base_persons"].as_array().unwrap();
     assert!(!used.is_empty());
     for u in used {
-        assert!(ids.contains(&u["id"].as_str().unwrap().to_string()), "{u}");
+        assert!(stored.contains(&u["id"].as_str().unwrap()), "{u}");
         assert!(u["weight"].is_f64() && u["hand_size_cm"].is_f64(), "{u}");
     }
     let got: Value = server
@@ -593,7 +725,7 @@ async fn calibration_estimate_and_listing() {
     // Fixed mode by id; an unknown id is 404.
     let resp = server
         .post("/v1/calibrations")
-        .json(&json!({ "user": "u1", "fist": fist, "mode": { "fixed": b } }))
+        .json(&json!({ "user": user, "fist": fist, "mode": { "fixed": b } }))
         .send()
         .await
         .unwrap();
@@ -603,7 +735,7 @@ async fn calibration_estimate_and_listing() {
     assert_eq!(fixed["base_persons"][0]["id"], b.as_str());
     let resp = server
         .post("/v1/calibrations")
-        .json(&json!({ "user": "u1", "fist": fist, "mode": { "fixed": "nobody" } }))
+        .json(&json!({ "user": user, "fist": fist, "mode": { "fixed": "nobody" } }))
         .send()
         .await
         .unwrap();
@@ -646,42 +778,15 @@ async fn calibration_estimate_and_listing() {
         .unwrap();
     expect_problem(resp, 404, "not_found").await;
 
-    // Estimates: one per frame, in order, both estimators, no nulls.
-    let frames: Vec<Value> = (0..10)
-        .map(|k| {
-            json!(
-                (0..5)
-                    .map(|i| 12.0 * k as f64 + i as f64)
-                    .collect::<Vec<f64>>()
-            )
-        })
-        .collect();
-    for estimator in ["likelihood", "euclidean"] {
-        let resp = server
-            .post(&format!("/v1/calibrations/{cal_id}/estimate"))
-            .json(&json!({ "frames": frames, "estimator": estimator }))
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(resp.status(), 200);
-        let out: Value = resp.json().await.unwrap();
-        assert_no_null(&out, "$");
-        let est = out["estimates"].as_array().unwrap();
-        assert_eq!(est.len(), frames.len());
-        for e in est {
-            let rows = e["angles"].as_array().unwrap();
-            assert_eq!(rows.len(), 5);
-            assert!(rows.iter().all(|r| r.as_array().unwrap().len() == 3));
-            let ratios = e["ratios"].as_object().unwrap();
-            assert_eq!(ratios.len(), 2, "{e}");
-            let sum: f64 = ratios.values().map(|r| r.as_f64().unwrap()).sum();
-            assert!((sum - 1.0).abs() < 1e-6, "ratios sum to {sum}");
-        }
-    }
+    // Estimates from the fixed calibration: its model is base person b's alone,
+    // whatever else the server holds.
+    let frames = frames();
+    let fixed_id = fixed["id"].as_str().unwrap();
+    check_estimates(&server, fixed_id, &frames).await;
 
     // Listing by user, deleting.
     let list: Value = server
-        .get("/v1/calibrations?user=u1")
+        .get(&format!("/v1/calibrations?user={user}"))
         .send()
         .await
         .unwrap()
@@ -690,7 +795,7 @@ async fn calibration_estimate_and_listing() {
         .unwrap();
     assert_eq!(list["calibrations"].as_array().unwrap().len(), 2);
     let list: Value = server
-        .get("/v1/calibrations?user=u2")
+        .get(&format!("/v1/calibrations?user={other_user}"))
         .send()
         .await
         .unwrap()
@@ -706,7 +811,6 @@ async fn calibration_estimate_and_listing() {
         .await
         .unwrap();
     assert_eq!(resp.status(), 204);
-    let fixed_id = fixed["id"].as_str().unwrap();
     let resp = server
         .post(&format!("/v1/calibrations/{fixed_id}/estimate"))
         .json(&json!({ "frames": [frames[0]] }))
@@ -736,33 +840,40 @@ async fn calibration_estimate_and_listing() {
 #[tokio::test]
 async fn bad_calibration_and_estimate_bodies_are_refused() {
     let server = TestServer::start();
-    upload_profile(&server, "bad-cal-a", 17.0).await;
-    upload_profile(&server, "bad-cal-b", 20.0).await;
+    let calibrations_before = calibration_count(&server).await;
+    assert!(
+        calibrations_before < MAX_LIST,
+        "the listing must have room to show a stored calibration"
+    );
+    let [h_a, h_b] = server.free_hand_sizes([17.0, 20.0]).await;
+    upload_profile(&server, &unique("bad-cal-a"), h_a).await;
+    upload_profile(&server, &unique("bad-cal-b"), h_b).await;
     let fist = fist(18.6);
     let raw_fist = json!([[1000, 1100, 1200, 1300, 1400]]);
-    let ok = json!({ "user": "bad", "fist": fist });
+    let user = unique("bad");
+    let ok = json!({ "user": user, "fist": fist });
     let cases: Vec<(&str, String, &str)> = vec![
         ("malformed JSON", "{\"user\": \"bad\", \"fist\": [[1,2".into(), "JSON"),
-        ("six sensors", json!({"user": "bad", "fist": [[1, 2, 3, 4, 5, 6]]}).to_string(), "expected 5"),
+        ("six sensors", json!({"user": user, "fist": [[1, 2, 3, 4, 5, 6]]}).to_string(), "expected 5"),
         ("not finite", ok.to_string().replacen("[[", "[[1e999,", 1), "out of range"),
-        ("normalized value out of range", json!({"user": "bad", "fist": [[10, 20, 900, 30, 40]]}).to_string(), "sensor 3"),
-        ("no fist", json!({"user": "bad", "fist": []}).to_string(), "fist"),
+        ("normalized value out of range", json!({"user": user, "fist": [[10, 20, 900, 30, 40]]}).to_string(), "sensor 3"),
+        ("no fist", json!({"user": user, "fist": []}).to_string(), "fist"),
         ("empty user", json!({"user": " ", "fist": fist}).to_string(), "user"),
-        ("unknown field", json!({"user": "bad", "fist": fist, "hand": 1}).to_string(), "unknown field"),
-        ("unknown mode", json!({"user": "bad", "fist": fist, "mode": "best"}).to_string(), "unknown variant"),
+        ("unknown field", json!({"user": user, "fist": fist, "hand": 1}).to_string(), "unknown field"),
+        ("unknown mode", json!({"user": user, "fist": fist, "mode": "best"}).to_string(), "unknown variant"),
         (
             "raw fist out of the 12-bit range",
-            json!({"user": "bad", "fist": [[100, 200, 5000, 300, 400]], "normalization": {"coefficients": [[0.05, -10.0], [0.05, -10.0], [0.05, -10.0], [0.05, -10.0], [0.05, -10.0]]}}).to_string(),
+            json!({"user": user, "fist": [[100, 200, 5000, 300, 400]], "normalization": {"coefficients": [[0.05, -10.0], [0.05, -10.0], [0.05, -10.0], [0.05, -10.0], [0.05, -10.0]]}}).to_string(),
             "raw",
         ),
         (
             "zero normalization gain",
-            json!({"user": "bad", "fist": raw_fist, "normalization": {"coefficients": [[0.0, 1.0], [0.05, -10.0], [0.05, -10.0], [0.05, -10.0], [0.05, -10.0]]}}).to_string(),
+            json!({"user": user, "fist": raw_fist, "normalization": {"coefficients": [[0.0, 1.0], [0.05, -10.0], [0.05, -10.0], [0.05, -10.0], [0.05, -10.0]]}}).to_string(),
             "zero",
         ),
         (
             "missing normalization sample",
-            json!({"user": "bad", "fist": raw_fist, "normalization": {"samples": {"0": [1, 2, 3, 4, 5], "30": [1, 2, 3, 4, 5], "60": [1, 2, 3, 4, 5]}}}).to_string(),
+            json!({"user": user, "fist": raw_fist, "normalization": {"samples": {"0": [1, 2, 3, 4, 5], "30": [1, 2, 3, 4, 5], "60": [1, 2, 3, 4, 5]}}}).to_string(),
             "90",
         ),
     ];
@@ -781,15 +892,7 @@ async fn bad_calibration_and_estimate_bodies_are_refused() {
             "{what}: detail {detail:?} lacks {needle:?}"
         );
     }
-    let list: Value = server
-        .get("/v1/calibrations")
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    assert_eq!(list["calibrations"].as_array().unwrap().len(), 0);
+    assert_eq!(calibration_count(&server).await, calibrations_before);
 
     let resp = server
         .post("/v1/calibrations")
@@ -841,6 +944,21 @@ async fn bad_calibration_and_estimate_bodies_are_refused() {
     expect_problem(resp, 404, "not_found").await;
 }
 
+/// The `not_found` error count in `/metrics` (0 before the first).
+async fn not_found_errors(server: &TestServer) -> u64 {
+    let text = server
+        .get("/metrics")
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    text.lines()
+        .find_map(|l| l.strip_prefix("handfit_errors_total{code=\"not_found\"} "))
+        .map_or(0, |v| v.trim().parse().unwrap())
+}
+
 #[tokio::test]
 async fn operations_routes_and_metrics() {
     let server = TestServer::start();
@@ -862,6 +980,7 @@ async fn operations_routes_and_metrics() {
         .await
         .unwrap();
     assert_eq!(ready["status"], "ready");
+    let not_found_before = not_found_errors(&server).await;
     let resp = server.get("/no/such/route").send().await.unwrap();
     expect_problem(resp, 404, "not_found").await;
     let resp = server
@@ -901,10 +1020,11 @@ async fn operations_routes_and_metrics() {
     ] {
         assert!(text.contains(name), "metrics lack {name}:\n{text}");
     }
-    assert!(
-        text.contains("handfit_errors_total{code=\"not_found\"} 1"),
-        "{text}"
+    let not_found = format!(
+        "handfit_errors_total{{code=\"not_found\"}} {}",
+        not_found_before + 1
     );
+    assert!(text.contains(&not_found), "{not_found} in\n{text}");
     let rss: f64 = text
         .lines()
         .find(|l| l.starts_with("process_resident_memory_bytes "))

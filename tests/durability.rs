@@ -38,11 +38,13 @@ async fn get_json(server: &TestServer, path: &str) -> Value {
 
 #[tokio::test]
 async fn restart_keeps_base_persons_and_calibrations() {
-    let mut server = TestServer::start();
-    if !server.is_local() {
-        eprintln!("restart test: needs its own server; not run against HANDFIT_TEST_URL");
+    let Some(mut server) = TestServer::start_local_only(
+        "restarts the server and counts every base person",
+        &["--no-default-profiles"],
+        &[],
+    ) else {
         return;
-    }
+    };
     let mut bases = Vec::new();
     for (i, h) in [16.5, 18.0, 19.5].into_iter().enumerate() {
         let resp = post_profile(&server, &format!("restart-{i}"), h)
@@ -112,11 +114,13 @@ async fn restart_keeps_base_persons_and_calibrations() {
 
 #[tokio::test]
 async fn sigkill_during_writes_loses_no_acknowledged_write() {
-    let mut server = TestServer::start();
-    if !server.is_local() {
-        eprintln!("SIGKILL test: needs its own server; not run against HANDFIT_TEST_URL");
+    let Some(mut server) = TestServer::start_local_only(
+        "kills the server with SIGKILL and reads its database file",
+        &["--no-default-profiles"],
+        &[],
+    ) else {
         return;
-    }
+    };
     let a = post_profile(&server, "kill-a", 12.0).await.unwrap();
     assert_eq!(a.status(), 201);
     let a: Value = a.json().await.unwrap();
@@ -223,6 +227,9 @@ fn start_fails(database_url: &str) -> String {
 
 #[test]
 fn a_database_that_cannot_be_opened_stops_the_start_naming_the_file() {
+    if !common::local_only("starts the binary itself on database files it makes") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let missing = dir.path().join("no-such-dir").join("x.db");
     let stderr = start_fails(&format!("sqlite://{}", missing.display()));
@@ -278,11 +285,13 @@ fn a_half_request_head_is_closed_within_10_s() {
 
 #[test]
 fn sigterm_stops_the_server_cleanly() {
-    let mut server = TestServer::start();
-    if !server.is_local() {
-        eprintln!("SIGTERM test: needs its own server; not run against HANDFIT_TEST_URL");
+    let Some(mut server) = TestServer::start_local_only(
+        "stops the server with SIGTERM",
+        &["--no-default-profiles"],
+        &[],
+    ) else {
         return;
-    }
+    };
     let status = server.terminate().expect("a running server");
     assert!(status.success(), "{status:?}");
 }

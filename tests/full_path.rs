@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::TestServer;
+use common::{TestServer, unique};
 use futures_util::{SinkExt, StreamExt};
 use handfit::sim::{BOTTLE, CANDIDATE_2, SimPerson};
 use reqwest::{Method, StatusCode};
@@ -20,11 +20,13 @@ fn sensors(v: &handfit::estimation::Sensors) -> Value {
 async fn thesis_path_over_http_and_websocket() {
     let server = TestServer::start();
 
-    // Base persons near the thesis's 17.0, 18.1 and 20.5 cm.
+    // Base persons at the thesis's 17.0, 18.1 and 20.5 cm, or as near as the server's
+    // own base persons leave free.
+    let sizes = server.free_hand_sizes([17.0, 18.1, 20.5]).await;
     let mut ids = Vec::new();
-    for (i, h) in [17.0, 18.1, 20.5].into_iter().enumerate() {
+    for (i, h) in sizes.into_iter().enumerate() {
         let person = SimPerson::new(h, 100 + i as u64);
-        let name = format!("full-path-base-{h}");
+        let name = unique(&format!("full-path-base-{h}"));
         let rec = person.recording(&name, &CANDIDATE_2, 8, 1000 + i as u64);
         let resp = server
             .admin(Method::POST, "/v1/base-persons")
@@ -52,7 +54,7 @@ async fn thesis_path_over_http_and_websocket() {
     let resp = server
         .post("/v1/calibrations")
         .json(&json!({
-            "user": "subject-5",
+            "user": unique("subject-5"),
             "fist": fist.iter().map(|f| sensors(&f.raw)).collect::<Vec<_>>(),
             "normalization": { "samples": {
                 "0": sensors(&samples[0]), "30": sensors(&samples[1]),

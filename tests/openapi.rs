@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{TestServer, formula_profile};
+use common::{TestServer, formula_profile, unique};
 use reqwest::Method;
 use serde_json::{Value, json};
 use std::collections::BTreeSet;
@@ -56,15 +56,50 @@ fn the_stream_documents_its_close_codes() {
     }
 }
 
+/// A request body as it stands, unless it holds a base person whose name the server
+/// already has or whose hand size is near one it has (an outside server may): then that
+/// person gets a name of this run and a free hand size.
+async fn fit_in(server: &TestServer, mut body: Value) -> Value {
+    for key in ["recording", "profile"] {
+        let Some(person) = body.get_mut(key) else {
+            continue;
+        };
+        let stored: Value = server
+            .get("/v1/base-persons")
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        let name = person["name"].as_str().unwrap().to_string();
+        if stored["base_persons"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|b| b["name"] == name.as_str())
+        {
+            person["name"] = json!(unique(&name));
+        }
+        let h = person["hand_size_cm"].as_f64().unwrap();
+        let [free] = server.free_hand_sizes([h]).await;
+        if free != h {
+            person["hand_size_cm"] = json!(free);
+        }
+    }
+    body
+}
+
 #[tokio::test]
 async fn every_request_example_is_accepted() {
     let server = TestServer::start();
     // Two base persons and a calibration of normalized frames for ids in paths.
     let mut base_ids = Vec::new();
-    for (name, h) in [("spec-a", 16.0), ("spec-b", 19.0)] {
+    let sizes = server.free_hand_sizes([16.0, 19.0]).await;
+    for (name, h) in ["spec-a", "spec-b"].into_iter().zip(sizes) {
         let resp = server
             .admin(Method::POST, "/v1/base-persons")
-            .json(&json!({ "profile": formula_profile(name, h) }))
+            .json(&json!({ "profile": formula_profile(&unique(name), h) }))
             .send()
             .await
             .unwrap();
@@ -74,7 +109,7 @@ async fn every_request_example_is_accepted() {
     }
     let resp = server
         .post("/v1/calibrations")
-        .json(&json!({ "user": "spec", "fist": [[140.0, 145.0, 150.0, 155.0, 160.0]] }))
+        .json(&json!({ "user": unique("spec"), "fist": [[140.0, 145.0, 150.0, 155.0, 160.0]] }))
         .send()
         .await
         .unwrap();
@@ -103,6 +138,9 @@ async fn every_request_example_is_accepted() {
                 let body = example["value"]
                     .to_string()
                     .replace("BASE_PERSON_ID", &base_ids[1]);
+                let body = fit_in(&server, serde_json::from_str(&body).unwrap())
+                    .await
+                    .to_string();
                 let method = Method::from_bytes(m.to_uppercase().as_bytes()).unwrap();
                 let resp = server
                     .admin(method, &url_path)

@@ -3,7 +3,7 @@
 //! shutdown, and switching the estimator.
 mod common;
 
-use common::TestServer;
+use common::{TestServer, unique};
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{Value, json};
 use std::time::Duration;
@@ -61,21 +61,26 @@ fn recording(name: &str, hand_size_cm: f64, scale: f64) -> Value {
     json!({ "name": name, "hand_size_cm": hand_size_cm, "fist": fist, "motions": motions })
 }
 
-/// Two base persons and a personalized calibration; returns the calibration id.
+/// A base person of its own and a calibration fixed to it, so the model is the same
+/// whatever else the server holds; returns the calibration id.
 async fn calibration(server: &TestServer) -> String {
-    for (name, h, scale) in [("small", 17.0, 0.95), ("large", 20.0, 1.05)] {
-        let res = server
-            .admin(reqwest::Method::POST, "/v1/base-persons")
-            .json(&json!({ "recording": recording(name, h, scale) }))
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
-    }
+    let [h] = server.free_hand_sizes([17.0]).await;
+    let res = server
+        .admin(reqwest::Method::POST, "/v1/base-persons")
+        .json(&json!({ "recording": recording(&unique("small"), h, 0.95) }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
+    let base: Value = res.json().await.unwrap();
     let res = server
         .post("/v1/calibrations")
         .bearer_auth(&server.admin_token)
-        .json(&json!({ "user": "u", "fist": [[82.0, 82.0, 82.0, 82.0, 82.0]], "mode": "personalized" }))
+        .json(&json!({
+            "user": unique("u"),
+            "fist": [[82.0, 82.0, 82.0, 82.0, 82.0]],
+            "mode": { "fixed": base["id"] },
+        }))
         .send()
         .await
         .unwrap();
@@ -181,15 +186,15 @@ async fn sessions(server: &TestServer) -> Value {
     res.json().await.unwrap()
 }
 
-/// Waits until a finished session with this close code is listed.
-async fn wait_recorded(server: &TestServer, code: u16) -> Value {
+/// Waits until a finished session of this calibration with this close code is listed.
+async fn wait_recorded(server: &TestServer, calibration_id: &str, code: u16) -> Value {
     for _ in 0..100 {
         let s = sessions(server).await;
         if let Some(r) = s["recent"]
             .as_array()
             .unwrap()
             .iter()
-            .find(|r| r["close_code"] == json!(code))
+            .find(|r| r["close_code"] == json!(code) && r["calibration_id"] == calibration_id)
         {
             return r.clone();
         }
@@ -230,7 +235,7 @@ async fn frames_are_answered_in_order_with_angles_and_ratios() {
     ws.send(frame(3, [20.0; 5])).await.unwrap();
     assert_eq!(answer(&mut ws).await["seq"], json!(3));
     bye(&mut ws).await;
-    let rec = wait_recorded(&server, 1000).await;
+    let rec = wait_recorded(&server, &id, 1000).await;
     assert_eq!(rec["frames"], json!(51));
     assert_eq!(rec["errors"], json!(0));
     assert_eq!(rec["calibration_id"], json!(id));
@@ -284,7 +289,7 @@ async fn bad_frames_get_error_frames_and_the_session_goes_on() {
     assert_eq!(a["seq"], json!(6));
     assert!(a.get("angles").is_some(), "{a}");
     bye(&mut ws).await;
-    let rec = wait_recorded(&server, 1000).await;
+    let rec = wait_recorded(&server, &id, 1000).await;
     assert_eq!(
         (rec["frames"].clone(), rec["errors"].clone()),
         (json!(1), json!(8))
@@ -350,7 +355,7 @@ async fn a_message_over_64_kib_is_closed_with_1009() {
     );
     ws.send(Message::text(big)).await.unwrap();
     assert_eq!(close_code(&mut ws).await, 1009);
-    wait_recorded(&server, 1009).await;
+    wait_recorded(&server, &id, 1009).await;
     // Just under the limit is a frame like any other (refused for its unknown field).
     let mut ws = connect(&server, &id).await;
     let fits = format!(r#"{{"seq": 1, "pad": "{}"}}"#, "x".repeat(60 * 1024));
@@ -371,10 +376,13 @@ async fn unknown_calibration_is_404_before_upgrading() {
 
 #[tokio::test]
 async fn client_tokens_are_required_when_set() {
-    let server = TestServer::start_with(
+    let Some(server) = TestServer::start_local_only(
+        "sets HANDFIT_CLIENT_TOKENS",
         &["--no-default-profiles"],
         &[("HANDFIT_CLIENT_TOKENS", "tok-a,tok-b")],
-    );
+    ) else {
+        return;
+    };
     let id = calibration(&server).await;
     let (status, body) = connect_with(&server, &id, &[]).await.err().unwrap();
     assert_eq!((status, body["code"].clone()), (401, json!("unauthorized")));
@@ -404,14 +412,17 @@ async fn client_tokens_are_required_when_set() {
 
 #[tokio::test]
 async fn browser_origins_must_be_allowed() {
-    let server = TestServer::start_with(
+    let Some(server) = TestServer::start_local_only(
+        "sets --allowed-origins",
         &[
             "--no-default-profiles",
             "--allowed-origins",
             "https://panel.example",
         ],
         &[],
-    );
+    ) else {
+        return;
+    };
     let id = calibration(&server).await;
     let (status, body) = connect_with(&server, &id, &[("origin", "https://evil.example")])
         .await
@@ -428,7 +439,13 @@ async fn browser_origins_must_be_allowed() {
 
 #[tokio::test]
 async fn more_sessions_than_the_maximum_get_503() {
-    let server = TestServer::start_with(&["--no-default-profiles", "--max-sessions", "2"], &[]);
+    let Some(server) = TestServer::start_local_only(
+        "sets --max-sessions and counts every live session",
+        &["--no-default-profiles", "--max-sessions", "2"],
+        &[],
+    ) else {
+        return;
+    };
     let id = calibration(&server).await;
     let mut a = connect(&server, &id).await;
     let _b = connect(&server, &id).await;
@@ -440,7 +457,7 @@ async fn more_sessions_than_the_maximum_get_503() {
     assert_eq!(sessions(&server).await["live"].as_array().unwrap().len(), 2);
     bye(&mut a).await;
     // The place is freed once the session is recorded.
-    wait_recorded(&server, 1000).await;
+    wait_recorded(&server, &id, 1000).await;
     let mut c = connect(&server, &id).await;
     c.send(frame(0, [20.0; 5])).await.unwrap();
     assert_eq!(answer(&mut c).await["seq"], json!(0));
@@ -513,10 +530,13 @@ impl RawWs {
 
 #[tokio::test]
 async fn a_silent_socket_is_pinged_then_closed() {
-    let server = TestServer::start_with(
+    let Some(server) = TestServer::start_local_only(
+        "sets --ws-idle-timeout",
         &["--no-default-profiles", "--ws-idle-timeout", "400ms"],
         &[],
-    );
+    ) else {
+        return;
+    };
     let id = calibration(&server).await;
     let mut raw = RawWs::connect(&server, &stream_path(&id), None).await;
     let started = std::time::Instant::now();
@@ -527,7 +547,7 @@ async fn a_silent_socket_is_pinged_then_closed() {
     assert_eq!(op, 0x8, "then a close frame");
     assert_eq!(u16::from_be_bytes([payload[0], payload[1]]), 1008);
     assert!(started.elapsed() >= Duration::from_millis(750));
-    wait_recorded(&server, 1008).await;
+    wait_recorded(&server, &id, 1008).await;
 
     // A client that answers pings (tungstenite does while reading) stays open.
     let mut ws = connect(&server, &id).await;
@@ -549,7 +569,13 @@ async fn a_silent_socket_is_pinged_then_closed() {
 
 #[tokio::test]
 async fn a_client_that_stops_reading_is_closed_and_others_are_served() {
-    let server = TestServer::start_with(&["--no-default-profiles", "--ws-send-queue", "8"], &[]);
+    let Some(server) = TestServer::start_local_only(
+        "sets --ws-send-queue and waits for no session to be live",
+        &["--no-default-profiles", "--ws-send-queue", "8"],
+        &[],
+    ) else {
+        return;
+    };
     let id = calibration(&server).await;
     let mut raw = RawWs::connect(&server, &stream_path(&id), Some(4096)).await;
     let text = json!({ "seq": 0, "s": [20.0, 20.0, 20.0, 20.0, 20.0] }).to_string();
@@ -572,7 +598,7 @@ async fn a_client_that_stops_reading_is_closed_and_others_are_served() {
     .await
     .expect("the non-reading client is closed");
     assert!(outcome > 8);
-    let rec = wait_recorded(&server, 1008).await;
+    let rec = wait_recorded(&server, &id, 1008).await;
     assert!(rec["frames"].as_u64().unwrap() > 8, "{rec}");
     // The server is unharmed.
     let mut ws = connect(&server, &id).await;
@@ -582,10 +608,13 @@ async fn a_client_that_stops_reading_is_closed_and_others_are_served() {
 
 #[tokio::test]
 async fn sigterm_closes_live_sessions_with_1001_and_records_them() {
-    let mut server = TestServer::start();
-    if !server.is_local() {
+    let Some(mut server) = TestServer::start_local_only(
+        "stops the server with SIGTERM and starts it again",
+        &["--no-default-profiles"],
+        &[],
+    ) else {
         return;
-    }
+    };
     let id = calibration(&server).await;
     let mut ws = connect(&server, &id).await;
     for seq in 0..3 {
@@ -603,7 +632,7 @@ async fn sigterm_closes_live_sessions_with_1001_and_records_them() {
     assert!(status.unwrap().success(), "clean exit on SIGTERM");
     assert_eq!(reader.await.unwrap(), 1001);
     server.restart();
-    let rec = wait_recorded(&server, 1001).await;
+    let rec = wait_recorded(&server, &id, 1001).await;
     assert_eq!(rec["frames"], json!(3));
     assert_eq!(rec["calibration_id"], json!(id));
 }

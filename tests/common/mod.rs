@@ -4,11 +4,35 @@
 //!
 //! The binary prints `handfit listening on http://ADDR` on standard output once bound;
 //! that line is how the harness learns the port it got for `--addr 127.0.0.1:0`.
+//!
+//! # Against a server started elsewhere
+//!
+//! ```sh
+//! handfit serve --addr 127.0.0.1:18777 --database-url sqlite:///tmp/bb/x.db --admin-token T &
+//! HANDFIT_TEST_URL=http://127.0.0.1:18777 HANDFIT_TEST_ADMIN_TOKEN=T \
+//!     cargo test --test api --test ws --test full_path --test openapi --test durability
+//! ```
+//!
+//! The server may already hold data (the bundled synthetic base persons, say), but must
+//! run with its default limits, without client tokens or allowed origins, and must not
+//! be used by anyone else during the run. Then:
+//! - tests take turns on it, one at a time per test binary (each holds the turn from
+//!   [`TestServer::start`] until it drops the server), so counts taken at the start of a
+//!   test stay exact while it runs;
+//! - each test gives its records names unique to the run ([`unique`]) and hand sizes
+//!   that no stored base person has ([`TestServer::free_hand_sizes`]);
+//! - whatever base persons and calibrations a test created are deleted when it drops
+//!   the server, so the next test finds the server as this one did;
+//! - a test that needs its own flags, environment, restarts, kills, a fresh empty
+//!   database or the database file starts with [`TestServer::start_local_only`], which
+//!   prints `skipped (needs its own server): <reason>` and returns `None` here.
 #![allow(dead_code)]
 
+use std::collections::BTreeSet;
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
+use std::sync::{Condvar, Mutex, OnceLock};
 use std::time::Duration;
 
 pub const ADMIN_TOKEN: &str = "test-admin-token";
@@ -22,39 +46,59 @@ pub struct TestServer {
     dir: Option<tempfile::TempDir>,
     args: Vec<String>,
     envs: Vec<(String, String)>,
+    /// What an outside server held when the test began; the rest is deleted on drop.
+    before: Option<Holdings>,
+    /// This test's turn on an outside server; released after the clean-up.
+    _turn: Option<Turn>,
 }
 
 impl TestServer {
-    /// A server with default settings and an empty database (no default profiles).
+    /// A server with default settings. Ours has an empty database (no default
+    /// profiles); an outside one (`HANDFIT_TEST_URL`) holds whatever it holds, so tests
+    /// that use this must not assume an empty database.
     pub fn start() -> TestServer {
-        Self::start_with(&["--no-default-profiles"], &[])
+        if outside_url().is_some() {
+            return Self::outside();
+        }
+        Self::spawn_local(&["--no-default-profiles"], &[])
     }
 
-    /// A server with extra `serve` flags and environment. With `HANDFIT_TEST_URL` set
-    /// the flags cannot be applied; such tests should call [`TestServer::local_only`].
-    pub fn start_with(args: &[&str], envs: &[(&str, &str)]) -> TestServer {
-        let client = reqwest::Client::builder()
-            .timeout(Duration::from_secs(30))
-            .build()
-            .unwrap();
-        if let Ok(url) = std::env::var("HANDFIT_TEST_URL") {
-            let admin_token =
-                std::env::var("HANDFIT_TEST_ADMIN_TOKEN").unwrap_or_else(|_| ADMIN_TOKEN.into());
-            return TestServer {
-                url: url.trim_end_matches('/').to_string(),
-                admin_token,
-                client,
-                child: None,
-                dir: None,
-                args: Vec::new(),
-                envs: Vec::new(),
-            };
+    /// A server of our own with these `serve` flags and environment, or `None` (after
+    /// saying why on standard error) when the tests run against an outside server,
+    /// where flags, environment, restarts, kills and the database file are out of reach.
+    pub fn start_local_only(
+        reason: &str,
+        args: &[&str],
+        envs: &[(&str, &str)],
+    ) -> Option<TestServer> {
+        local_only(reason).then(|| Self::spawn_local(args, envs))
+    }
+
+    fn outside() -> TestServer {
+        let url = outside_url().expect("HANDFIT_TEST_URL");
+        let admin_token =
+            std::env::var("HANDFIT_TEST_ADMIN_TOKEN").unwrap_or_else(|_| ADMIN_TOKEN.into());
+        let turn = Turn::take();
+        let before = Holdings::read(&url, &admin_token);
+        TestServer {
+            url,
+            admin_token,
+            client: client(),
+            child: None,
+            dir: None,
+            args: Vec::new(),
+            envs: Vec::new(),
+            before: Some(before),
+            _turn: Some(turn),
         }
+    }
+
+    fn spawn_local(args: &[&str], envs: &[(&str, &str)]) -> TestServer {
         let dir = tempfile::tempdir().unwrap();
         let mut server = TestServer {
             url: String::new(),
             admin_token: ADMIN_TOKEN.into(),
-            client,
+            client: client(),
             child: None,
             dir: Some(dir),
             args: args.iter().map(|s| s.to_string()).collect(),
@@ -62,6 +106,8 @@ impl TestServer {
                 .iter()
                 .map(|(k, v)| (k.to_string(), v.to_string()))
                 .collect(),
+            before: None,
+            _turn: None,
         };
         server.spawn("127.0.0.1:0");
         server
@@ -73,6 +119,7 @@ impl TestServer {
         self.dir.is_some()
     }
 
+    /// The database file of a server of our own.
     pub fn database_path(&self) -> PathBuf {
         self.dir
             .as_ref()
@@ -187,7 +234,212 @@ impl TestServer {
 impl Drop for TestServer {
     fn drop(&mut self) {
         self.kill();
+        if let Some(before) = self.before.take() {
+            before.restore(&self.url, &self.admin_token);
+        }
     }
+}
+
+// ----- running against a server started elsewhere -----
+
+/// `HANDFIT_TEST_URL` without a trailing slash, when set and not empty.
+fn outside_url() -> Option<String> {
+    std::env::var("HANDFIT_TEST_URL")
+        .ok()
+        .map(|u| u.trim().trim_end_matches('/').to_string())
+        .filter(|u| !u.is_empty())
+}
+
+/// True when the tests start their own servers. Otherwise writes `skipped (needs its
+/// own server): <reason>` to standard error, past the test harness's capture so the
+/// skip shows in the run's output, and returns false.
+pub fn local_only(reason: &str) -> bool {
+    if outside_url().is_none() {
+        return true;
+    }
+    use std::io::Write;
+    let test = std::thread::current().name().unwrap_or("?").to_string();
+    let _ = writeln!(
+        std::io::stderr(),
+        "{test}: skipped (needs its own server): {reason}"
+    );
+    false
+}
+
+fn client() -> reqwest::Client {
+    reqwest::Client::builder()
+        .timeout(Duration::from_secs(30))
+        .build()
+        .unwrap()
+}
+
+/// `name` with a suffix drawn once per run of a test binary, so records never collide
+/// with those an outside server keeps from earlier runs.
+pub fn unique(name: &str) -> String {
+    static RUN: OnceLock<String> = OnceLock::new();
+    let run = RUN.get_or_init(|| {
+        use std::hash::{BuildHasher, Hasher};
+        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+        h.write_u32(std::process::id());
+        format!("{:08x}", h.finish() as u32)
+    });
+    format!("{name}-{run}")
+}
+
+impl TestServer {
+    /// Hand sizes at or near `wanted`, each the first of `h`, `h + 0.3`, `h - 0.3`,
+    /// `h + 0.6`, ... (within 10.5 to 29.5 cm) that is at least 0.25 cm from every
+    /// stored base person and from the others chosen (the server refuses two base
+    /// persons within 0.05 cm). On an empty database they are `wanted` itself.
+    pub async fn free_hand_sizes<const N: usize>(&self, wanted: [f64; N]) -> [f64; N] {
+        let resp = self
+            .get("/v1/base-persons")
+            .bearer_auth(&self.admin_token)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(resp.status(), 200, "GET /v1/base-persons");
+        let list: serde_json::Value = resp.json().await.unwrap();
+        let mut taken: Vec<f64> = list["base_persons"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|b| b["hand_size_cm"].as_f64().unwrap())
+            .collect();
+        wanted.map(|h| {
+            let free = (0..40u32)
+                .map(|k| {
+                    let step = 0.3 * k.div_ceil(2) as f64;
+                    let c = if k % 2 == 1 { h + step } else { h - step };
+                    (c * 10.0).round() / 10.0
+                })
+                .filter(|c| (10.5..=29.5).contains(c))
+                .find(|c| taken.iter().all(|t| (t - c).abs() >= 0.25))
+                .unwrap_or_else(|| panic!("no free hand size near {h} cm among {taken:?}"));
+            taken.push(free);
+            free
+        })
+    }
+}
+
+/// One test at a time on an outside server, so counts a test takes stay its own (cargo
+/// runs test binaries one after another, the tests of one binary in parallel).
+struct Turn;
+
+static TURN: (Mutex<bool>, Condvar) = (Mutex::new(false), Condvar::new());
+
+impl Turn {
+    fn take() -> Turn {
+        let (busy, freed) = &TURN;
+        let mut busy = busy.lock().unwrap_or_else(|e| e.into_inner());
+        while *busy {
+            busy = freed.wait(busy).unwrap_or_else(|e| e.into_inner());
+        }
+        *busy = true;
+        Turn
+    }
+}
+
+impl Drop for Turn {
+    fn drop(&mut self) {
+        let (busy, freed) = &TURN;
+        *busy.lock().unwrap_or_else(|e| e.into_inner()) = false;
+        freed.notify_one();
+    }
+}
+
+/// The ids of the base persons and calibrations a server holds.
+struct Holdings {
+    base_persons: BTreeSet<String>,
+    calibrations: BTreeSet<String>,
+}
+
+impl Holdings {
+    fn read(url: &str, token: &str) -> Holdings {
+        let (u, t) = (url.to_string(), token.to_string());
+        on_own_runtime(move || async move { Holdings::fetch(&u, &t).await })
+            .unwrap_or_else(|e| panic!("cannot read what {url} holds: {e}"))
+    }
+
+    async fn fetch(url: &str, token: &str) -> Result<Holdings, String> {
+        let client = client();
+        let ids = |path: &'static str, key: &'static str| {
+            let req = client.get(format!("{url}{path}")).bearer_auth(token);
+            async move {
+                let resp = req.send().await.map_err(|e| format!("GET {path}: {e}"))?;
+                if resp.status() != 200 {
+                    return Err(format!("GET {path}: {}", resp.status()));
+                }
+                let body: serde_json::Value =
+                    resp.json().await.map_err(|e| format!("GET {path}: {e}"))?;
+                body[key]
+                    .as_array()
+                    .ok_or_else(|| format!("GET {path}: no {key} list"))?
+                    .iter()
+                    .map(|x| {
+                        x["id"]
+                            .as_str()
+                            .map(str::to_string)
+                            .ok_or_else(|| format!("GET {path}: an item without id"))
+                    })
+                    .collect::<Result<BTreeSet<String>, String>>()
+            }
+        };
+        Ok(Holdings {
+            base_persons: ids("/v1/base-persons", "base_persons").await?,
+            calibrations: ids("/v1/calibrations?limit=1000", "calibrations").await?,
+        })
+    }
+
+    /// Deletes what the server holds now and did not hold at `self`. Never panics (it
+    /// runs while a failed test unwinds); a failure is written to standard error.
+    fn restore(self, url: &str, token: &str) {
+        let (u, t) = (url.to_string(), token.to_string());
+        let result = on_own_runtime(move || async move {
+            let now = Holdings::fetch(&u, &t).await?;
+            let client = client();
+            let new_calibrations = now.calibrations.difference(&self.calibrations);
+            let new_base_persons = now.base_persons.difference(&self.base_persons);
+            let paths: Vec<String> = new_calibrations
+                .map(|id| format!("/v1/calibrations/{id}"))
+                .chain(new_base_persons.map(|id| format!("/v1/base-persons/{id}")))
+                .collect();
+            for path in paths {
+                let resp = client
+                    .delete(format!("{u}{path}"))
+                    .bearer_auth(&t)
+                    .send()
+                    .await
+                    .map_err(|e| format!("DELETE {path}: {e}"))?;
+                if resp.status() != 204 {
+                    return Err(format!("DELETE {path}: {}", resp.status()));
+                }
+            }
+            Ok::<(), String>(())
+        });
+        if let Err(e) = result {
+            use std::io::Write;
+            let _ = writeln!(std::io::stderr(), "clean-up of {url} failed: {e}");
+        }
+    }
+}
+
+/// Runs `f` to completion on a runtime of its own in a thread of its own, so sync code
+/// (start, drop) can talk HTTP whether or not it is inside a test's runtime.
+fn on_own_runtime<T, Fut>(f: impl FnOnce() -> Fut + Send + 'static) -> T
+where
+    T: Send + 'static,
+    Fut: std::future::Future<Output = T>,
+{
+    std::thread::spawn(move || {
+        tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap()
+            .block_on(f())
+    })
+    .join()
+    .unwrap()
 }
 
 // ----- helpers for the REST tests -----
