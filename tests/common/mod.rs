@@ -74,6 +74,17 @@ impl TestServer {
         local_only(reason).then(|| Self::spawn_local(args, envs))
     }
 
+    /// A server of our own with these flags and environment. They cannot be applied
+    /// to an outside server, so there this panics: tests that need them call
+    /// [`TestServer::start_local_only`].
+    pub fn start_with(args: &[&str], envs: &[(&str, &str)]) -> TestServer {
+        assert!(
+            outside_url().is_none(),
+            "start_with cannot apply flags or environment to HANDFIT_TEST_URL; use start_local_only"
+        );
+        Self::spawn_local(args, envs)
+    }
+
     fn outside() -> TestServer {
         let url = outside_url().expect("HANDFIT_TEST_URL");
         let admin_token =
