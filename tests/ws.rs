@@ -636,3 +636,16 @@ async fn sigterm_closes_live_sessions_with_1001_and_records_them() {
     assert_eq!(rec["frames"], json!(3));
     assert_eq!(rec["calibration_id"], json!(id));
 }
+
+#[tokio::test]
+async fn a_dropped_connection_is_recorded_as_1006() {
+    let server = TestServer::start();
+    let id = calibration(&server).await;
+    let mut ws = connect(&server, &id).await;
+    ws.send(frame(1, [20.0; 5])).await.unwrap();
+    assert_eq!(answer(&mut ws).await["seq"], json!(1));
+    // Gone without a closing handshake: the TCP connection just ends.
+    drop(ws);
+    let rec = wait_recorded(&server, &id, 1006).await;
+    assert_eq!(rec["frames"], json!(1));
+}

@@ -333,6 +333,10 @@ fn classify_read_error(e: axum::Error) -> End {
             reason: "message too big",
             handshake: false,
         },
+        // The peer went away without a closing handshake: dropped, not a protocol fault.
+        Some(tungstenite::Error::Protocol(
+            tungstenite::error::ProtocolError::ResetWithoutClosingHandshake,
+        )) => End::Dropped,
         Some(tungstenite::Error::Protocol(_)) => End::ByServer {
             code: close_code::PROTOCOL,
             reason: "WebSocket protocol error",
