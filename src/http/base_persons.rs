@@ -160,10 +160,15 @@ struct HandSizePointOut<'a> {
 }
 
 /// The hand-size regression (eq 3.1) over the current base persons; fewer than two
-/// cannot make one.
+/// cannot make one. Callers that need it for something else (a personalized
+/// calibration) check the count first, so the detail names what they need it for.
 pub fn hand_size_model(rows: &[BasePersonRow]) -> Result<HandSizeModel, ApiError> {
     if rows.len() < 2 {
-        return Err(ApiError::insufficient_base_persons(rows.len(), 2));
+        return Err(ApiError::insufficient_base_persons(
+            "the hand-size model (eq 3.1: a line through the base persons' fist totals)",
+            rows.len(),
+            2,
+        ));
     }
     let points = rows
         .iter()
@@ -250,4 +255,19 @@ pub async fn get_covariance_test(
         b: &b,
         test: &test,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn too_few_base_persons_for_the_hand_size_model_say_so() {
+        let e = hand_size_model(&[]).unwrap_err();
+        assert_eq!(e.code(), "insufficient_base_persons");
+        assert_eq!(e.status(), StatusCode::CONFLICT);
+        assert!(e.detail().starts_with("the hand-size model"), "{}", e.detail());
+        assert!(!e.detail().contains("calibration"), "{}", e.detail());
+        assert!(e.detail().ends_with("the server has 0"), "{}", e.detail());
+    }
 }

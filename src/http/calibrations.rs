@@ -131,7 +131,8 @@ fn out(row: &CalibrationRow) -> CalibrationOut<'_> {
     }
 }
 
-fn unknown(id: &str) -> ApiError {
+/// The 404 of every route that names a calibration, the stream included.
+pub fn unknown_calibration(id: &str) -> ApiError {
     ApiError::not_found(format!("no calibration with id {id}"))
 }
 
@@ -166,6 +167,13 @@ pub async fn create(
     let bases: Vec<BasePerson> = rows.iter().map(|r| r.profile.clone()).collect();
     let model = match &body.mode {
         CalibrationMode::Personalized => {
+            if rows.len() < 2 {
+                return Err(ApiError::insufficient_base_persons(
+                    super::error::PERSONALIZED,
+                    rows.len(),
+                    2,
+                ));
+            }
             let hsm = hand_size_model(&rows)?;
             personalized_model(&bases, &hsm, &fist)?
         }
@@ -217,7 +225,7 @@ pub async fn create(
         .store
         .get_calibration(&row.id)
         .await?
-        .ok_or_else(|| unknown(&row.id))?;
+        .ok_or_else(|| unknown_calibration(&row.id))?;
     Ok(JsonResponse::new(StatusCode::CREATED, &out(&row))
         .header(header::LOCATION, &format!("/v1/calibrations/{}", row.id)))
 }
@@ -231,7 +239,7 @@ pub async fn get(
         .store
         .get_calibration(&id)
         .await?
-        .ok_or_else(|| unknown(&id))?;
+        .ok_or_else(|| unknown_calibration(&id))?;
     Ok(JsonResponse::ok(&out(&row)))
 }
 
@@ -271,7 +279,7 @@ pub async fn delete(
         state.models.invalidate(&id);
         Ok(no_content())
     } else {
-        Err(unknown(&id))
+        Err(unknown_calibration(&id))
     }
 }
 
@@ -307,7 +315,7 @@ pub async fn estimate(
         .models
         .get(&state.store, &id)
         .await?
-        .ok_or_else(|| unknown(&id))?;
+        .ok_or_else(|| unknown_calibration(&id))?;
     let mut estimates = Vec::with_capacity(body.frames.len());
     for (i, frame) in body.frames.iter().enumerate() {
         let s = cal

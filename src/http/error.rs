@@ -6,6 +6,10 @@ use serde::Serialize;
 
 pub const PROBLEM_JSON: &str = "application/problem+json";
 
+/// What the estimation layer's `InsufficientBasePersons` is about: it is raised only
+/// while generating a personalized model.
+pub const PERSONALIZED: &str = "a personalized calibration";
+
 /// The code of an error response, left in its extensions so the metrics layer can count
 /// errors by code without parsing bodies.
 #[derive(Debug, Clone, Copy)]
@@ -104,13 +108,12 @@ impl ApiError {
             format!("the request body is larger than the limit of {limit} bytes"),
         )
     }
-    pub fn insufficient_base_persons(got: usize, need: usize) -> ApiError {
+    /// Fewer base persons than `what` needs; the detail says what needed them.
+    pub fn insufficient_base_persons(what: &str, got: usize, need: usize) -> ApiError {
         Self::new(
             StatusCode::CONFLICT,
             "insufficient_base_persons",
-            format!(
-                "a personalized calibration needs at least {need} base persons; the server has {got}"
-            ),
+            format!("{what} needs at least {need} base persons; the server has {got}"),
         )
     }
     /// More WebSocket sessions than `--max-sessions`.
@@ -202,7 +205,7 @@ impl From<crate::estimation::EstimationError> for ApiError {
         use crate::estimation::EstimationError;
         match &e {
             EstimationError::InsufficientBasePersons { got, need } => {
-                ApiError::insufficient_base_persons(*got, *need)
+                ApiError::insufficient_base_persons(PERSONALIZED, *got, *need)
             }
             EstimationError::EqualHandSizes { .. } => ApiError::conflict(e.to_string()),
             _ => ApiError::invalid_input(e.to_string()),

@@ -15,6 +15,7 @@
 use super::error::ApiError;
 use crate::estimation::{BasePerson, JointAngles, Recording, Sensors};
 use crate::store::LoadedCalibration;
+use std::fmt::Display;
 
 pub const RAW_MIN: f64 = 0.0;
 pub const RAW_MAX: f64 = 4095.0;
@@ -27,46 +28,51 @@ pub const HAND_SIZE_MAX: f64 = 30.0;
 /// Longest base person or user name, in characters.
 pub const NAME_MAX: usize = 200;
 
-fn in_range(what: &str, v: f64, min: f64, max: f64) -> Result<(), ApiError> {
+/// `what` is only formatted when the check fails: these checks run on every streamed
+/// and estimated frame.
+fn in_range(what: impl FnOnce() -> String, v: f64, min: f64, max: f64) -> Result<(), ApiError> {
     if !v.is_finite() {
         return Err(ApiError::invalid_input(format!(
-            "{what} is not a finite number"
+            "{} is not a finite number",
+            what()
         )));
     }
     if v < min || v > max {
         return Err(ApiError::invalid_input(format!(
-            "{what} is {v}, outside the allowed range {min} to {max}"
+            "{} is {v}, outside the allowed range {min} to {max}",
+            what()
         )));
     }
     Ok(())
 }
 
-/// Checks a sensor vector against `min..=max`, naming the finger that is out.
-pub fn check_sensors(what: &str, s: &Sensors, min: f64, max: f64) -> Result<(), ApiError> {
+/// Checks a sensor vector against `min..=max`, naming the sensor that is out, numbered
+/// from 1 (thumb) to 5 (little finger). REST and the WebSocket share it.
+pub fn check_sensors(what: impl Display, s: &Sensors, min: f64, max: f64) -> Result<(), ApiError> {
     for (i, v) in s.iter().enumerate() {
-        in_range(&format!("{what}, sensor {}", i + 1), *v, min, max)?;
+        in_range(|| format!("{what}, sensor {}", i + 1), *v, min, max)?;
     }
     Ok(())
 }
 
-pub fn check_raw(what: &str, s: &Sensors) -> Result<(), ApiError> {
-    check_sensors(&format!("{what} (raw)"), s, RAW_MIN, RAW_MAX)
+pub fn check_raw(what: impl Display, s: &Sensors) -> Result<(), ApiError> {
+    check_sensors(format_args!("{what} (raw)"), s, RAW_MIN, RAW_MAX)
 }
 
-pub fn check_normalized(what: &str, s: &Sensors) -> Result<(), ApiError> {
+pub fn check_normalized(what: impl Display, s: &Sensors) -> Result<(), ApiError> {
     check_sensors(
-        &format!("{what} (normalized)"),
+        format_args!("{what} (normalized)"),
         s,
         NORMALIZED_MIN,
         NORMALIZED_MAX,
     )
 }
 
-pub fn check_angles(what: &str, a: &JointAngles) -> Result<(), ApiError> {
+pub fn check_angles(what: impl Display, a: &JointAngles) -> Result<(), ApiError> {
     for f in 0..5 {
         for j in 0..3 {
             in_range(
-                &format!("{what}, finger {} joint {}", f + 1, j + 1),
+                || format!("{what}, finger {} joint {}", f + 1, j + 1),
                 a[(f, j)],
                 ANGLE_MIN,
                 ANGLE_MAX,
@@ -77,7 +83,7 @@ pub fn check_angles(what: &str, a: &JointAngles) -> Result<(), ApiError> {
 }
 
 pub fn check_hand_size(what: &str, h: f64) -> Result<(), ApiError> {
-    in_range(what, h, HAND_SIZE_MIN, HAND_SIZE_MAX)
+    in_range(|| what.to_string(), h, HAND_SIZE_MIN, HAND_SIZE_MAX)
 }
 
 pub fn check_name(what: &str, name: &str) -> Result<(), ApiError> {
@@ -118,7 +124,7 @@ pub fn validate_recording(r: &Recording) -> Result<(), ApiError> {
         return Err(ApiError::invalid_input("the recording has no fist frames"));
     }
     for (i, s) in r.fist.iter().enumerate() {
-        check_normalized(&format!("fist frame {i}"), s)?;
+        check_normalized(format_args!("fist frame {i}"), s)?;
     }
     if r.motions.is_empty() {
         return Err(ApiError::invalid_input("the recording has no motions"));
@@ -127,9 +133,9 @@ pub fn validate_recording(r: &Recording) -> Result<(), ApiError> {
         check_name("motion name", motion)?;
         for (t, trial) in trials.iter().enumerate() {
             for (i, f) in trial.0.iter().enumerate() {
-                let what = format!("motion {motion}, trial {t}, frame {i}");
-                check_normalized(&what, &f.s)?;
-                check_angles(&what, &f.angles)?;
+                let what = format_args!("motion {motion}, trial {t}, frame {i}");
+                check_normalized(what, &f.s)?;
+                check_angles(what, &f.angles)?;
             }
         }
     }
@@ -141,7 +147,8 @@ impl LoadedCalibration {
     /// One client frame made ready to estimate: raw frames (calibrations with a
     /// normalization) are checked against the 12-bit range and normalized (eq 2.6);
     /// frames of other calibrations are taken as normalized already. Either way the
-    /// result is finite and within the normalized bounds.
+    /// result is finite and within the normalized bounds. Used by `POST .../estimate`
+    /// and by streaming sessions alike, so both refuse a frame in the same words.
     pub fn prepare(&self, s: &Sensors) -> Result<Sensors, ApiError> {
         match &self.normalization {
             Some(n) => {

@@ -13,6 +13,7 @@ mod ops;
 mod sessions;
 
 pub use auth::{Admin, Client, check_admin, check_client_token};
+pub use calibrations::unknown_calibration;
 pub use error::{ApiError, PROBLEM_JSON, ProblemCode};
 pub use input::{validate_profile, validate_recording};
 
@@ -37,7 +38,23 @@ struct RouteDef {
     handler: MethodRouter<AppState>,
 }
 
+/// A route that reads no query: any query parameter is refused (400), as
+/// `openapi.yaml` promises for every route, rather than silently ignored.
 fn route<H, T>(method: Method, path: &'static str, handler: H) -> RouteDef
+where
+    H: Handler<T, AppState>,
+    T: 'static,
+{
+    let mut r = route_with_query(method, path, handler);
+    r.handler = r
+        .handler
+        .layer(axum::middleware::from_fn(refuse_query));
+    r
+}
+
+/// A route whose handler reads its query with [`extract::Query`], whose type refuses
+/// unknown parameters.
+fn route_with_query<H, T>(method: Method, path: &'static str, handler: H) -> RouteDef
 where
     H: Handler<T, AppState>,
     T: 'static,
@@ -48,6 +65,30 @@ where
         path,
         handler: on(filter, handler),
     }
+}
+
+/// Refuses a request to a route that takes no query parameters when it has some,
+/// naming them (names only: a value may be a token).
+async fn refuse_query(req: Request, next: Next) -> Response {
+    let names: Vec<&str> = req
+        .uri()
+        .query()
+        .unwrap_or("")
+        .split('&')
+        .filter(|p| !p.is_empty())
+        .map(|p| p.split_once('=').map_or(p, |(name, _)| name))
+        .collect();
+    if names.is_empty() {
+        return next.run(req).await;
+    }
+    let listed: Vec<String> = names.iter().map(|n| format!("`{n}`")).collect();
+    ApiError::invalid_input(format!(
+        "unknown query parameter {}: {} {} takes no query parameters",
+        listed.join(", "),
+        req.method(),
+        req.uri().path()
+    ))
+    .into_response()
 }
 
 fn route_table() -> Vec<RouteDef> {
@@ -64,7 +105,7 @@ fn route_table() -> Vec<RouteDef> {
             "/v1/base-persons/{id}",
             base_persons::delete,
         ),
-        route(
+        route_with_query(
             Method::GET,
             "/v1/base-persons/{a}/covariance-test/{b}",
             base_persons::get_covariance_test,
@@ -74,7 +115,7 @@ fn route_table() -> Vec<RouteDef> {
             "/v1/hand-size-model",
             base_persons::get_hand_size_model,
         ),
-        route(Method::GET, "/v1/calibrations", calibrations::list),
+        route_with_query(Method::GET, "/v1/calibrations", calibrations::list),
         route(Method::POST, "/v1/calibrations", calibrations::create),
         route(Method::GET, "/v1/calibrations/{id}", calibrations::get),
         route(
@@ -87,7 +128,7 @@ fn route_table() -> Vec<RouteDef> {
             "/v1/calibrations/{id}/estimate",
             calibrations::estimate,
         ),
-        route(Method::GET, "/v1/sessions", sessions::list),
+        route_with_query(Method::GET, "/v1/sessions", sessions::list),
     ]
 }
 
@@ -218,4 +259,65 @@ async fn problem_responses(State(state): State<AppState>, req: Request, next: Ne
 /// An empty `204 No Content`.
 pub fn no_content() -> Response {
     (StatusCode::NO_CONTENT, Body::empty()).into_response()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tower::ServiceExt;
+
+    async fn app() -> (Router, tempfile::TempDir) {
+        let dir = tempfile::tempdir().unwrap();
+        let url = format!("sqlite://{}", dir.path().join("t.db").display());
+        let mut config = crate::config::Config::new("127.0.0.1:0".parse().unwrap(), url, "adm");
+        config.load_default_profiles = false;
+        let state = AppState::open(config).await.unwrap();
+        (router(state), dir)
+    }
+
+    async fn get(app: &Router, uri: &str) -> (u16, String) {
+        let req = Request::get(uri)
+            .header(header::AUTHORIZATION, "Bearer adm")
+            .body(Body::empty())
+            .unwrap();
+        let res = app.clone().oneshot(req).await.unwrap();
+        let status = res.status().as_u16();
+        let body = axum::body::to_bytes(res.into_body(), 1 << 20)
+            .await
+            .unwrap();
+        (status, String::from_utf8_lossy(&body).into_owned())
+    }
+
+    #[tokio::test]
+    async fn unknown_query_parameters_are_refused_on_every_route() {
+        let (app, _dir) = app().await;
+        for uri in [
+            "/healthz?x=1",
+            "/v1/base-persons?x=1",
+            "/v1/base-persons/abc?verbose",
+            "/v1/hand-size-model?a=1&b=2",
+            "/v1/calibrations/abc?x=1",
+            "/v1/calibrations?user=u&x=1",
+            "/v1/sessions?x=1",
+            "/v1/base-persons/a/covariance-test/b?beta=0.1",
+        ] {
+            let (status, body) = get(&app, uri).await;
+            assert_eq!(status, 400, "{uri}: {body}");
+            assert!(body.contains("\"code\":\"invalid_input\""), "{uri}: {body}");
+        }
+        let (_, body) = get(&app, "/v1/base-persons?token=secret&x").await;
+        assert!(
+            body.contains("`token`, `x`") && !body.contains("secret"),
+            "names the parameters, not their values: {body}"
+        );
+        for uri in [
+            "/v1/base-persons",
+            "/v1/base-persons?",
+            "/v1/calibrations?user=u&limit=5",
+            "/v1/sessions?limit=5",
+        ] {
+            let (status, body) = get(&app, uri).await;
+            assert_eq!(status, 200, "{uri}: {body}");
+        }
+    }
 }

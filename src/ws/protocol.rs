@@ -15,7 +15,6 @@
 //! - `{"type": "error", "seq": 17, "code": "invalid_input", "detail": "..."}` for a frame
 //!   that could not be answered (`seq` present when it could be read); the session goes on.
 use crate::estimation::{EstimatorKind, JointAngles, Sensors};
-use crate::http::input;
 use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use serde::ser::{SerializeMap, Serializer};
 use serde::{Deserialize, Serialize};
@@ -30,13 +29,6 @@ pub mod codes {
     /// The estimator refused the frame or did not produce finite angles.
     pub const ESTIMATION_FAILED: &str = "estimation_failed";
 }
-
-/// Raw glove values are 12-bit; the same bounds as the REST API (see
-/// [`crate::http::input`], where the decision is written down).
-pub const RAW_RANGE: (f64, f64) = (input::RAW_MIN, input::RAW_MAX);
-/// Normalized values are MCP-equivalent degrees (eq 2.6); same bounds as the REST API.
-/// Out-of-range input is refused, not clamped (METHOD.md section 9).
-pub const NORMALIZED_RANGE: (f64, f64) = (input::NORMALIZED_MIN, input::NORMALIZED_MAX);
 
 /// One parsed client text frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -125,7 +117,8 @@ impl<'de> Visitor<'de> for SensorsVisitor {
         }
         if let Some(i) = v.iter().position(|x| !x.is_finite()) {
             return Err(de::Error::custom(format_args!(
-                "\"s\": value {i} is not a finite number"
+                "\"s\": sensor {} is not a finite number",
+                i + 1
             )));
         }
         Ok(Sensors::from(v))
@@ -181,20 +174,6 @@ pub fn parse_client(text: &str) -> Result<ClientMessage, FrameError> {
         Some(other) => Err(FrameError::invalid(
             m.seq,
             format!("unknown message type {other:?}: the only control message is \"config\""),
-        )),
-    }
-}
-
-/// Checks every value of `s` lies in `range`; `what` says which kind of values they are.
-pub fn check_range(seq: u64, s: &Sensors, range: (f64, f64), what: &str) -> Result<(), FrameError> {
-    match s.iter().position(|v| *v < range.0 || *v > range.1) {
-        None => Ok(()),
-        Some(i) => Err(FrameError::invalid(
-            Some(seq),
-            format!(
-                "sensor {i} ({what}) is {}, outside [{}, {}]",
-                s[i], range.0, range.1
-            ),
         )),
     }
 }
@@ -412,18 +391,6 @@ mod tests {
         let e =
             parse_client(r#"{"seq": 1, "s": [1,2,3,4,5], "estimator": "euclidean"}"#).unwrap_err();
         assert!(e.detail.contains("config"), "{e}");
-    }
-
-    #[test]
-    fn range_check_names_the_sensor() {
-        let s = Sensors::new(0.0, 10.0, 5000.0, 0.0, 0.0);
-        let e = check_range(9, &s, RAW_RANGE, "raw").unwrap_err();
-        assert_eq!(e.seq, Some(9));
-        assert!(
-            e.detail.contains("sensor 2") && e.detail.contains("5000"),
-            "{e}"
-        );
-        assert!(check_range(9, &Sensors::repeat(4095.0), RAW_RANGE, "raw").is_ok());
     }
 
     #[test]

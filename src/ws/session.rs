@@ -92,23 +92,11 @@ impl Session {
 
     fn estimate(&mut self, f: &protocol::ClientFrame) -> Result<(), FrameError> {
         let cal = &*self.calibration;
-        let s = match &cal.normalization {
-            Some(n) => {
-                protocol::check_range(f.seq, &f.s, protocol::RAW_RANGE, "raw")?;
-                let s = n.apply(&f.s); // eq 2.6
-                protocol::check_range(
-                    f.seq,
-                    &s,
-                    protocol::NORMALIZED_RANGE,
-                    "after this calibration's normalization",
-                )?;
-                s
-            }
-            None => {
-                protocol::check_range(f.seq, &f.s, protocol::NORMALIZED_RANGE, "normalized")?;
-                f.s
-            }
-        };
+        // The REST estimate route's own check and normalization (eq 2.6), so a frame is
+        // refused in the same words on both.
+        let s = cal
+            .prepare(&f.s)
+            .map_err(|e| FrameError::invalid(Some(f.seq), e.detail()))?;
         let est = cal
             .model
             .estimate(&s, self.estimator)
@@ -281,7 +269,12 @@ mod tests {
             raw.on_text(r#"{"seq": 1, "s": [600, 600, 600, 600, 5000]}"#),
             Outcome::Refused(_)
         ));
-        assert!(raw.output().contains("sensor 4"), "{}", raw.output());
+        // Sensors are numbered from 1 (thumb), as in REST details.
+        assert!(
+            raw.output().contains("frame (raw), sensor 5 is 5000"),
+            "{}",
+            raw.output()
+        );
         assert_eq!(
             raw.on_text(r#"{"seq": 2, "s": [600, 800, 800, 800, 700]}"#),
             Outcome::Estimated

@@ -98,7 +98,7 @@ async fn admit(
         .models
         .get(&state.store, id)
         .await?
-        .ok_or_else(|| ApiError::not_found(format!("no calibration {id}")))?;
+        .ok_or_else(|| crate::http::unknown_calibration(id))?;
     let slot = state.sessions.admit(id).map_err(|r| match r {
         Refused::Full { max } => ApiError::too_many_sessions(max),
         Refused::ShuttingDown => ApiError::unavailable("the server is shutting down"),
