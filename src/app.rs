@@ -45,8 +45,8 @@ pub enum ServeError {
 }
 
 impl AppState {
-    /// Opens the database and, when it has no base persons and the configuration says
-    /// so, loads the bundled profiles.
+    /// Opens the database and, when it has never held a base person and the
+    /// configuration says so, loads the bundled profiles.
     pub async fn open(config: Config) -> Result<AppState, ServeError> {
         let store = crate::store::Store::open(&config.database_url).await?;
         let state = AppState {
@@ -63,11 +63,14 @@ impl AppState {
     }
 }
 
-/// Reads `*.profile.json` of the profiles folder (each a fitted `BasePerson`) into an
-/// empty database, all in one transaction. A missing folder is only a warning: the
-/// server works without base persons until an admin uploads some.
+/// Reads `*.profile.json` of the profiles folder (each a fitted `BasePerson`) into a
+/// database that has never held a base person, all in one transaction that also marks
+/// it as having held some: they are loaded once, into a new database, and an admin who
+/// deletes them all does not get them back at the next start (migration 0002). A
+/// missing folder is only a warning, and leaves the database unmarked: the server
+/// works without base persons until an admin uploads some.
 async fn load_default_profiles(state: &AppState) -> Result<(), ServeError> {
-    if state.store.count_base_persons().await? > 0 {
+    if state.store.has_held_base_persons().await? {
         return Ok(());
     }
     let dir = &state.config.profiles_dir;
@@ -94,8 +97,9 @@ async fn load_default_profiles(state: &AppState) -> Result<(), ServeError> {
         crate::http::validate_profile(&profile).map_err(|e| profile_err(e.detail().to_string()))?;
         items.push((profile, None));
     }
-    let rows = state.store.insert_base_persons(&items).await?;
-    tracing::info!(count = rows.len(), dir = %dir.display(), "loaded the bundled base persons");
+    if let Some(rows) = state.store.insert_default_base_persons(&items).await? {
+        tracing::info!(count = rows.len(), dir = %dir.display(), "loaded the bundled base persons into the new database");
+    }
     Ok(())
 }
 

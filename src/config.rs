@@ -21,7 +21,7 @@ pub struct Config {
     pub admin_token: String,
     /// When non-empty, client endpoints need one of these.
     pub client_tokens: Vec<String>,
-    /// Load `profiles/` into an empty database at start.
+    /// Load `profiles/` at start into a database that has never held a base person.
     pub load_default_profiles: bool,
     /// Folder of the bundled profiles.
     pub profiles_dir: PathBuf,

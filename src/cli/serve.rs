@@ -29,7 +29,9 @@ pub struct ServeArgs {
         hide_env_values = true
     )]
     pub client_tokens: Vec<String>,
-    /// Do not load the bundled profiles into an empty database.
+    /// Do not load the bundled profiles. Without this flag they are loaded at start
+    /// into a database that has never held a base person (a new one), once: deleted
+    /// ones do not come back at the next start.
     #[arg(long, env = "HANDFIT_NO_DEFAULT_PROFILES")]
     pub no_default_profiles: bool,
     /// Folder of the bundled `*.profile.json` base persons.

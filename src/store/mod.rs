@@ -236,9 +236,46 @@ impl Store {
         items: &[(BasePerson, Option<FitDiagnostics>)],
     ) -> Result<Vec<BasePersonRow>, StoreError> {
         let mut tx = self.begin().await?;
+        let rows = Self::insert_rows(&mut tx, items).await?;
+        tx.commit().await?;
+        Ok(rows)
+    }
+
+    /// True once the database has held a base person (kept by the `settings` table of
+    /// migration 0002; deleting every base person does not reset it).
+    pub async fn has_held_base_persons(&self) -> Result<bool, StoreError> {
+        let held: i64 = sqlx::query_scalar("SELECT held_base_persons FROM settings WHERE id = 1")
+            .fetch_one(&self.reader)
+            .await?;
+        Ok(held != 0)
+    }
+
+    /// Stores the bundled base persons, all or none, only if the database has never
+    /// held a base person; checked in the same transaction as the insert, which marks
+    /// it as having held some. `None`: it had, nothing was stored.
+    pub async fn insert_default_base_persons(
+        &self,
+        items: &[(BasePerson, Option<FitDiagnostics>)],
+    ) -> Result<Option<Vec<BasePersonRow>>, StoreError> {
+        let mut tx = self.begin().await?;
+        let held: i64 = sqlx::query_scalar("SELECT held_base_persons FROM settings WHERE id = 1")
+            .fetch_one(&mut *tx)
+            .await?;
+        if held != 0 {
+            return Ok(None);
+        }
+        let rows = Self::insert_rows(&mut tx, items).await?;
+        tx.commit().await?;
+        Ok(Some(rows))
+    }
+
+    async fn insert_rows(
+        tx: &mut sqlx::SqliteConnection,
+        items: &[(BasePerson, Option<FitDiagnostics>)],
+    ) -> Result<Vec<BasePersonRow>, StoreError> {
         let mut rows = Vec::with_capacity(items.len());
         for (profile, diagnostics) in items {
-            Self::check_unique(&mut tx, profile, None).await?;
+            Self::check_unique(&mut *tx, profile, None).await?;
             let row = BasePersonRow {
                 id: uuid::Uuid::new_v4().to_string(),
                 name: profile.name.clone(),
@@ -271,7 +308,6 @@ impl Store {
             })?;
             rows.push(row);
         }
-        tx.commit().await?;
         Ok(rows)
     }
 
@@ -567,5 +603,73 @@ impl Store {
                 })
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use sqlx::sqlite::SqlitePoolOptions;
+
+    const INIT: &str = include_str!("../../migrations/0001_init.sql");
+    const ONCE: &str = include_str!("../../migrations/0002_default_profiles_once.sql");
+
+    async fn memory() -> sqlx::SqlitePool {
+        SqlitePoolOptions::new()
+            .max_connections(1)
+            .connect("sqlite::memory:")
+            .await
+            .unwrap()
+    }
+
+    async fn held(db: &sqlx::SqlitePool) -> i64 {
+        sqlx::query_scalar("SELECT held_base_persons FROM settings")
+            .fetch_one(db)
+            .await
+            .unwrap()
+    }
+
+    async fn insert(db: &sqlx::SqlitePool, id: &str) {
+        sqlx::query("INSERT INTO base_persons VALUES (?, ?, 18.0, '[]', '{}', NULL, 't', 't')")
+            .bind(id)
+            .bind(id)
+            .execute(db)
+            .await
+            .unwrap();
+    }
+
+    #[tokio::test]
+    async fn a_database_remembers_it_has_held_base_persons() {
+        let db = memory().await;
+        sqlx::raw_sql(INIT).execute(&db).await.unwrap();
+        sqlx::raw_sql(ONCE).execute(&db).await.unwrap();
+        assert_eq!(held(&db).await, 0, "a new database has held none");
+        insert(&db, "a").await;
+        assert_eq!(held(&db).await, 1, "the first insert marks it");
+        sqlx::query("DELETE FROM base_persons")
+            .execute(&db)
+            .await
+            .unwrap();
+        assert_eq!(held(&db).await, 1, "deleting them all does not unmark it");
+    }
+
+    #[tokio::test]
+    async fn a_database_in_use_before_the_migration_is_marked_by_it() {
+        let db = memory().await;
+        sqlx::raw_sql(INIT).execute(&db).await.unwrap();
+        insert(&db, "a").await;
+        sqlx::raw_sql(ONCE).execute(&db).await.unwrap();
+        assert_eq!(held(&db).await, 1);
+
+        // Calibrations but no base persons left: they were made from some.
+        let db = memory().await;
+        sqlx::raw_sql(INIT).execute(&db).await.unwrap();
+        sqlx::query(
+            "INSERT INTO calibrations VALUES ('c', 'u', '\"personalized\"', 18.0, 0, '[]', '{}', NULL, 't')",
+        )
+        .execute(&db)
+        .await
+        .unwrap();
+        sqlx::raw_sql(ONCE).execute(&db).await.unwrap();
+        assert_eq!(held(&db).await, 1);
     }
 }
