@@ -9,11 +9,13 @@ info:
     user's hand size, estimated from one clenched fist.
 
     Conventions:
-    - JSON everywhere; unknown fields in request bodies and queries are refused.
-    - Sensor vectors are 5 numbers, thumb first. Raw values are the glove's 12-bit
-      readings (0 to 4095); normalized values are MCP-equivalent degrees (eq 2.6 of the
-      method), accepted from -180 to 360 in a user's frames. Recordings and profiles are
-      held to the tighter recording band -90 to 270.
+    - JSON everywhere; unknown fields in request bodies are refused (400), and so are
+      unknown query parameters on every route: a route that lists no query parameter
+      refuses any (400 `invalid_input`).
+    - Sensor vectors are 5 numbers, thumb first; error details number sensors from 1
+      (thumb) to 5. Raw values are the glove's 12-bit readings (0 to 4095); normalized
+      values are MCP-equivalent degrees (eq 2.6 of the method), accepted from -180 to
+      360, in a user's frames and in recordings and profiles alike.
     - Joint angles are 5 rows (thumb first) of `[j1, j2, j3]` = DIP, PIP, MCP (thumb:
       IP, MCP, CMC), degrees, -90 to 180 in recordings. Hand sizes are 10 to 30 cm.
     - No response holds `null` where a number belongs; optional fields are left out.
@@ -21,7 +23,12 @@ info:
     - Admin writes need `Authorization: Bearer <admin token>`. Client endpoints
       (reads of base persons, calibrations, estimation, streaming) need a client token
       only when the server has some (`HANDFIT_CLIENT_TOKENS`); the admin token is
-      accepted there too.
+      accepted there too. No token or a malformed `Authorization` header is 401, a
+      token that is not good for the route is 403.
+    - A new database starts with the synthetic base persons of `profiles/` (unless the
+      server runs with `--no-default-profiles`). They are loaded only into a database
+      that has never held a base person, so base persons an admin deleted, the bundled
+      ones included, do not come back at the next start.
 servers:
   - url: http://127.0.0.1:8080
 tags:
@@ -46,16 +53,61 @@ components:
       required: true
       schema: { type: string }
   responses:
-    Problem:
-      description: An error (see `code`).
+    InvalidInput:
+      description: '`invalid_input`: malformed or incomplete JSON, unknown fields or query parameters, values of the wrong shape or out of range, a non-WebSocket request to the stream.'
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/Problem' }
+          example: { type: 'urn:handfit:problem:invalid_input', title: Invalid input, status: 400, detail: 'fist frame 0 (normalized), sensor 3 is 900, outside the allowed range -180 to 360', code: invalid_input }
+    Unauthorized:
+      description: '`unauthorized`: no token, or an `Authorization` header that is not `Bearer <token>`.'
+      headers: { WWW-Authenticate: { schema: { type: string }, description: '`Bearer`' } }
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/Problem' }
+          example: { type: 'urn:handfit:problem:unauthorized', title: Unauthorized, status: 401, detail: 'this endpoint needs the admin token: `Authorization: Bearer <token>`', code: unauthorized }
+    Forbidden:
+      description: '`forbidden`: a token that is not good for this route (not the admin token, not a client token), or a browser Origin not allowed.'
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/Problem' }
+          example: { type: 'urn:handfit:problem:forbidden', title: Forbidden, status: 403, detail: the token is not the admin token, code: forbidden }
+    NotFound:
+      description: '`not_found`: no such id.'
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/Problem' }
+          example: { type: 'urn:handfit:problem:not_found', title: Not found, status: 404, detail: no calibration with id 7d0c..., code: not_found }
+    Conflict:
+      description: '`conflict` (a duplicate name or hand size, base persons that do not make a model) or `insufficient_base_persons` (fewer than 2).'
       content:
         application/problem+json:
           schema: { $ref: '#/components/schemas/Problem' }
           examples:
-            invalid_input:
-              value: { type: 'urn:handfit:problem:invalid_input', title: Invalid input, status: 400, detail: 'fist frame 0, sensor 3 (normalized) is 900, outside the allowed range -180 to 360', code: invalid_input }
+            conflict:
+              value: { type: 'urn:handfit:problem:conflict', title: Conflict, status: 409, detail: 'a base person named "Subject A" exists already', code: conflict }
             insufficient_base_persons:
               value: { type: 'urn:handfit:problem:insufficient_base_persons', title: Not enough base persons, status: 409, detail: 'a personalized calibration needs at least 2 base persons; the server has 1', code: insufficient_base_persons }
+            insufficient_base_persons_for_the_hand_size_model:
+              value: { type: 'urn:handfit:problem:insufficient_base_persons', title: Not enough base persons, status: 409, detail: "the hand-size model (eq 3.1: a line through the base persons' fist totals) needs at least 2 base persons; the server has 1", code: insufficient_base_persons }
+    PayloadTooLarge:
+      description: '`payload_too_large`: the body is over `--body-limit` (8 MiB by default).'
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/Problem' }
+          example: { type: 'urn:handfit:problem:payload_too_large', title: Payload too large, status: 413, detail: the request body is larger than the limit of 8388608 bytes, code: payload_too_large }
+    UnsupportedMediaType:
+      description: '`unsupported_media_type`: the body is not sent as `Content-Type: application/json`.'
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/Problem' }
+          example: { type: 'urn:handfit:problem:unsupported_media_type', title: Unsupported media type, status: 415, detail: 'the request body must be JSON with `Content-Type: application/json`', code: unsupported_media_type }
+    Unavailable:
+      description: '`unavailable` (the database does not answer, the server is shutting down) or `too_many_sessions` (`--max-sessions` are live; `Retry-After` says when to try again).'
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/Problem' }
+          example: { type: 'urn:handfit:problem:too_many_sessions', title: Too many sessions, status: 503, detail: the server already has its maximum of 1024 streaming sessions, code: too_many_sessions }
   schemas:
     Problem:
       type: object
@@ -241,13 +293,15 @@ paths:
       summary: Liveness.
       responses:
         '200': { description: Alive., content: { application/json: { example: { status: ok } } } }
+        '400': { $ref: '#/components/responses/InvalidInput' }
   /readyz:
     get:
       tags: [operations]
       summary: Readiness (the database answers).
       responses:
         '200': { description: Ready., content: { application/json: { example: { status: ready } } } }
-        '503': { $ref: '#/components/responses/Problem' }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '503': { $ref: '#/components/responses/Unavailable' }
   /metrics:
     get:
       tags: [operations]
@@ -255,6 +309,7 @@ paths:
       description: handfit_sessions_open, handfit_sessions_total, handfit_frames_estimated_total, handfit_estimate_latency_seconds (histogram), handfit_errors_total{code}, process_resident_memory_bytes.
       responses:
         '200': { description: Metrics., content: { application/openmetrics-text: { schema: { type: string } } } }
+        '400': { $ref: '#/components/responses/InvalidInput' }
   /v1/base-persons:
     get:
       tags: [base persons]
@@ -264,7 +319,9 @@ paths:
         '200':
           description: Summaries.
           content: { application/json: { schema: { type: object, properties: { base_persons: { type: array, items: { $ref: '#/components/schemas/BasePersonSummary' } } } } } }
-        '401': { $ref: '#/components/responses/Problem' }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
     post:
       tags: [base persons]
       summary: Store a base person, fitted here from a recording or uploaded as a fitted profile.
@@ -317,12 +374,12 @@ paths:
           description: Stored; `Location` names it.
           headers: { Location: { schema: { type: string }, description: '/v1/base-persons/{id}' } }
           content: { application/json: { schema: { $ref: '#/components/schemas/BasePerson' } } }
-        '400': { $ref: '#/components/responses/Problem' }
-        '401': { $ref: '#/components/responses/Problem' }
-        '403': { $ref: '#/components/responses/Problem' }
-        '409': { $ref: '#/components/responses/Problem' }
-        '413': { $ref: '#/components/responses/Problem' }
-        '415': { $ref: '#/components/responses/Problem' }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '409': { $ref: '#/components/responses/Conflict' }
+        '413': { $ref: '#/components/responses/PayloadTooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMediaType' }
   /v1/base-persons/{id}:
     parameters: [{ $ref: '#/components/parameters/Id' }]
     get:
@@ -331,7 +388,10 @@ paths:
       security: [{ client: [] }, {}]
       responses:
         '200': { description: The base person., content: { application/json: { schema: { $ref: '#/components/schemas/BasePerson' } } } }
-        '404': { $ref: '#/components/responses/Problem' }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
     put:
       tags: [base persons]
       summary: Replace a base person (same bodies as POST). Calibrations made earlier keep their own models.
@@ -341,16 +401,23 @@ paths:
         content: { application/json: { schema: { $ref: '#/components/schemas/BasePersonBody' } } }
       responses:
         '200': { description: Replaced., content: { application/json: { schema: { $ref: '#/components/schemas/BasePerson' } } } }
-        '400': { $ref: '#/components/responses/Problem' }
-        '404': { $ref: '#/components/responses/Problem' }
-        '409': { $ref: '#/components/responses/Problem' }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '409': { $ref: '#/components/responses/Conflict' }
+        '413': { $ref: '#/components/responses/PayloadTooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMediaType' }
     delete:
       tags: [base persons]
       summary: Delete a base person. Calibrations made from it keep working.
       security: [{ admin: [] }]
       responses:
         '204': { description: Deleted. }
-        '404': { $ref: '#/components/responses/Problem' }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
   /v1/base-persons/{a}/covariance-test/{b}:
     parameters:
       - { name: a, in: path, required: true, schema: { type: string } }
@@ -365,18 +432,24 @@ paths:
         '200':
           description: 'Per motion: the points (m, b, chi2, df, p_value), how many are rejected at alpha, and `equal`.'
           content: { application/json: { schema: { type: object, required: [a, b, alpha, critical_value, motions] } } }
-        '400': { $ref: '#/components/responses/Problem' }
-        '404': { $ref: '#/components/responses/Problem' }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
   /v1/hand-size-model:
     get:
       tags: [base persons]
       summary: The hand-size regression h = a S_total + b (eq 3.1) over the current base persons.
+      description: Needs at least 2 base persons (409 `insufficient_base_persons`) whose fist totals are not all equal (409 `conflict`).
       security: [{ client: [] }, {}]
       responses:
         '200':
           description: Coefficients, fit and points.
           content: { application/json: { example: { a: 0.1, b: 3.2, r2: 0.97, points: [{ id: '7d0c...', name: Subject A, fist_total: 700.0, hand_size_cm: 17.0 }] } } }
-        '409': { $ref: '#/components/responses/Problem' }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '409': { $ref: '#/components/responses/Conflict' }
   /v1/calibrations:
     get:
       tags: [calibrations]
@@ -387,7 +460,9 @@ paths:
         - { name: limit, in: query, required: false, schema: { type: integer, minimum: 1, maximum: 1000, default: 100 } }
       responses:
         '200': { description: Summaries (id, user, mode, hand_size_cm, extrapolated, raw_frames, created_at)., content: { application/json: { schema: { type: object, properties: { calibrations: { type: array } } } } } }
-        '400': { $ref: '#/components/responses/Problem' }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
     post:
       tags: [calibrations]
       summary: Calibrate a user from a clenched fist.
@@ -432,9 +507,13 @@ paths:
           description: Stored; `Location` names it.
           headers: { Location: { schema: { type: string }, description: '/v1/calibrations/{id}' } }
           content: { application/json: { schema: { $ref: '#/components/schemas/Calibration' } } }
-        '400': { $ref: '#/components/responses/Problem' }
-        '404': { $ref: '#/components/responses/Problem' }
-        '409': { $ref: '#/components/responses/Problem' }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '409': { $ref: '#/components/responses/Conflict' }
+        '413': { $ref: '#/components/responses/PayloadTooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMediaType' }
   /v1/calibrations/{id}:
     parameters: [{ $ref: '#/components/parameters/Id' }]
     get:
@@ -443,14 +522,20 @@ paths:
       security: [{ client: [] }, {}]
       responses:
         '200': { description: The calibration., content: { application/json: { schema: { $ref: '#/components/schemas/Calibration' } } } }
-        '404': { $ref: '#/components/responses/Problem' }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
     delete:
       tags: [calibrations]
       summary: Delete a calibration (live sessions on it finish with the model they hold).
       security: [{ client: [] }, {}]
       responses:
         '204': { description: Deleted. }
-        '404': { $ref: '#/components/responses/Problem' }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
   /v1/calibrations/{id}/estimate:
     parameters: [{ $ref: '#/components/parameters/Id' }]
     post:
@@ -477,8 +562,12 @@ paths:
         '200':
           description: Estimates.
           content: { application/json: { schema: { type: object, properties: { estimates: { type: array, items: { $ref: '#/components/schemas/Estimate' } } } } } }
-        '400': { $ref: '#/components/responses/Problem' }
-        '404': { $ref: '#/components/responses/Problem' }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '413': { $ref: '#/components/responses/PayloadTooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMediaType' }
   /v1/calibrations/{id}/stream:
     parameters:
       - { $ref: '#/components/parameters/Id' }
@@ -487,10 +576,13 @@ paths:
       tags: [streaming]
       summary: Stream frames over a WebSocket and receive joint angles.
       description: |
-        Upgrades to a WebSocket after these checks, each refused with problem+json
-        before the upgrade: client token (401/403), the `Origin` header when present must
-        be one of `--allowed-origins` (403), the calibration must exist (404), fewer than
-        `--max-sessions` live sessions (503 `too_many_sessions`).
+        Upgrades to a WebSocket after these checks, in this order, each refused with
+        problem+json before the upgrade: the query holds nothing but `token` (400),
+        client token (401/403), the `Origin` header when present must be one of
+        `--allowed-origins` (403), the calibration must exist (404), fewer than
+        `--max-sessions` live sessions (503 `too_many_sessions`), and the request must
+        be a WebSocket upgrade (400).
+        Error frames number sensors from 1 (thumb), as REST details do.
 
         Client text messages:
         - a frame `{"seq": 17, "s": [5 numbers]}` (raw or normalized, as the calibration
@@ -503,19 +595,29 @@ paths:
         - `{"type": "error", "seq": 17, "code": "invalid_input", "detail": "..."}` for a
           bad message; the session goes on.
 
-        Close codes: 1000 answer to the client's own close; 1001 the server is shutting
-        down; 1002 the client broke the WebSocket protocol; 1008 policy: silent for twice
-        `--ws-idle-timeout` (pinged after one), or not reading its answers (more than
-        `--ws-send-queue` waiting); 1009 a message over `--ws-max-message` (64 KiB by
-        default); 1011 the server failed unexpectedly. Sessions that end without a close
-        frame are recorded with 1006. Every session is recorded when it ends.
+        Close codes a session ends with (recorded in `GET /v1/sessions`; the same
+        table as in the `ws` module of the server):
+
+        | code | when |
+        |------|------|
+        | the client's own | the client closed: the server answers with the client's close code (1000 for a normal close) and records it |
+        | 1001 | the server is shutting down (every live session gets it) |
+        | 1002 | the client broke the WebSocket protocol (e.g. unmasked frames), or closed with a code a close frame may not carry (such as 1005 or 1006) |
+        | 1005 | recorded, not sent: the client's close frame carried no code (it is answered with a close frame without one) |
+        | 1006 | recorded, not sent: the connection ended without a close frame |
+        | 1007 | a text message that is not UTF-8 |
+        | 1008 | policy: silent for twice `--ws-idle-timeout` (it is pinged after one), or not reading its answers (more than `--ws-send-queue` answers waiting) |
+        | 1009 | a message over `--ws-max-message` bytes (64 KiB by default) |
+
+        Every session is recorded when it ends.
       security: [{ client: [] }, {}]
       responses:
         '101': { description: Switching to the WebSocket protocol. }
-        '401': { $ref: '#/components/responses/Problem' }
-        '403': { $ref: '#/components/responses/Problem' }
-        '404': { $ref: '#/components/responses/Problem' }
-        '503': { $ref: '#/components/responses/Problem' }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '503': { $ref: '#/components/responses/Unavailable' }
   /v1/sessions:
     get:
       tags: [streaming]
@@ -527,4 +629,6 @@ paths:
         '200':
           description: 'live: id, calibration_id, started_at, frames, errors; recent: the same with ended_at and close_code.'
           content: { application/json: { schema: { type: object, properties: { live: { type: array }, recent: { type: array } } } } }
-        '401': { $ref: '#/components/responses/Problem' }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }

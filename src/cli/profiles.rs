@@ -1,6 +1,7 @@
 //! `handfit profiles`: regenerates the synthetic base persons of `profiles/` with the
-//! simulator: for each, the recording (the JSON `POST /v1/base-persons` accepts) and the
-//! profile fitted from exactly that recording, plus a README that says what they are.
+//! simulator: for each, the recording (a bare recording, which `POST /v1/base-persons`
+//! takes as `{"recording": ...}`) and the profile fitted from exactly that recording,
+//! plus a README that says what they are.
 use super::CliError;
 use crate::estimation::{BasePerson, Recording, fit_base_person};
 use crate::sim::eval::synthetic_base_persons;
@@ -76,9 +77,11 @@ fn readme(args: &ProfilesArgs, names: &[(String, f64)]) -> String {
          the base person fitted from exactly that recording. They let the server and the\n\
          experiment run without hardware; replace them with real recordings for real use.\n\n\
          {list}\n\
-         The server loads `*.profile.json` into an empty database at start. The\n\
-         `*.recording.json` files are in the form `POST /v1/base-persons` accepts\n\
-         (`{{\"recording\": ...}}`). Numbers are rounded to {DECIMALS} decimals.\n\n\
+         At start the server loads `*.profile.json` into a database that has never held a\n\
+         base person (a new one), once: base persons deleted later do not come back.\n\
+         Each `*.recording.json` holds a bare recording; `POST /v1/base-persons` takes it\n\
+         wrapped, as `{{\"recording\": <the file's contents>}}`, and fits it again.\n\
+         Numbers are rounded to {DECIMALS} decimals.\n\n\
          Regenerate with:\n\n\
          ```sh\n\
          cargo run --release -- profiles --out profiles --sizes {sizes} --trials {trials} --seed {seed}\n\

@@ -266,7 +266,11 @@ mod tests {
         let e = hand_size_model(&[]).unwrap_err();
         assert_eq!(e.code(), "insufficient_base_persons");
         assert_eq!(e.status(), StatusCode::CONFLICT);
-        assert!(e.detail().starts_with("the hand-size model"), "{}", e.detail());
+        assert!(
+            e.detail().starts_with("the hand-size model"),
+            "{}",
+            e.detail()
+        );
         assert!(!e.detail().contains("calibration"), "{}", e.detail());
         assert!(e.detail().ends_with("the server has 0"), "{}", e.detail());
     }

@@ -46,9 +46,7 @@ where
     T: 'static,
 {
     let mut r = route_with_query(method, path, handler);
-    r.handler = r
-        .handler
-        .layer(axum::middleware::from_fn(refuse_query));
+    r.handler = r.handler.layer(axum::middleware::from_fn(refuse_query));
     r
 }
 
@@ -319,5 +317,45 @@ mod tests {
             let (status, body) = get(&app, uri).await;
             assert_eq!(status, 200, "{uri}: {body}");
         }
+    }
+
+    /// The error responses `openapi.yaml` lists for each operation cover what every
+    /// route of that kind can answer, and name components that exist.
+    #[test]
+    fn the_spec_lists_the_errors_each_operation_can_answer() {
+        let spec: serde_yaml_ng::Value =
+            serde_yaml_ng::from_str(include_str!("../../openapi.yaml")).unwrap();
+        let components = &spec["components"]["responses"];
+        let mut checked = 0;
+        for (method, path) in route_list() {
+            let op = &spec["paths"][path][method.as_str().to_ascii_lowercase().as_str()];
+            let responses = op["responses"].as_mapping().expect(path);
+            let listed: Vec<&str> = responses.keys().filter_map(|k| k.as_str()).collect();
+            let mut need = vec!["400"]; // unknown query parameters, on every route
+            let security = format!("{:?}", op["security"]);
+            if security.contains("admin") || security.contains("client") {
+                need.extend(["401", "403"]);
+            }
+            if !op["requestBody"].is_null() {
+                need.extend(["413", "415"]);
+            }
+            for code in need {
+                assert!(
+                    listed.contains(&code),
+                    "{method} {path} does not list {code}"
+                );
+            }
+            for (code, r) in responses {
+                if let Some(target) = r["$ref"].as_str() {
+                    let name = target.trim_start_matches("#/components/responses/");
+                    assert!(
+                        !components[name].is_null(),
+                        "{method} {path} {code:?}: no component {name}"
+                    );
+                }
+            }
+            checked += 1;
+        }
+        assert!(checked >= 17, "{checked}");
     }
 }

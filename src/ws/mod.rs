@@ -2,21 +2,25 @@
 //! per-session state machine with no socket in it ([`session`]) and the socket loop that
 //! drives it ([`socket`]), plus [`Sessions`], the registry of live sessions.
 //!
-//! `GET /v1/calibrations/{id}/stream` upgrades to a WebSocket after these checks, each
-//! refused with problem+json before any upgrade: client token (`Authorization: Bearer`
-//! or `?token=`) when client tokens are set (401); the `Origin` header, when present,
-//! must be one of `--allowed-origins` (403; a request without `Origin` is not from a
-//! browser and is allowed); the calibration must exist (404); fewer than
-//! `--max-sessions` sessions may be live (503 `too_many_sessions`, also while the server
-//! shuts down).
+//! `GET /v1/calibrations/{id}/stream` upgrades to a WebSocket after these checks, in
+//! this order, each refused with problem+json before any upgrade: the query holds
+//! nothing but `token` (400); client token (`Authorization: Bearer` or `?token=`) when
+//! client tokens are set (401/403); the `Origin` header, when present, must be one of
+//! `--allowed-origins` (403; a request without `Origin` is not from a browser and is
+//! allowed); the calibration must exist (404); fewer than `--max-sessions` sessions may
+//! be live (503 `too_many_sessions`, also while the server shuts down); the request
+//! must be a WebSocket upgrade (400).
 //!
-//! Close codes sent by the server:
+//! Close codes a session ends with (recorded in `GET /v1/sessions`; this table and the
+//! one in `openapi.yaml` hold the same rows, a test checks it):
 //!
 //! | code | when |
 //! |------|------|
-//! | 1000 | answer to a client's own close |
+//! | the client's own | the client closed: the server answers with the client's close code (1000 for a normal close) and records it |
 //! | 1001 | the server is shutting down (every live session gets it) |
-//! | 1002 | the client broke the WebSocket protocol (e.g. unmasked frames) |
+//! | 1002 | the client broke the WebSocket protocol (e.g. unmasked frames), or closed with a code a close frame may not carry (such as 1005 or 1006) |
+//! | 1005 | recorded, not sent: the client's close frame carried no code (it is answered with a close frame without one) |
+//! | 1006 | recorded, not sent: the connection ended without a close frame |
 //! | 1007 | a text message that is not UTF-8 |
 //! | 1008 | policy: silent for twice `--ws-idle-timeout` (it is pinged after one), or not reading its answers (more than `--ws-send-queue` answers waiting) |
 //! | 1009 | a message over `--ws-max-message` bytes (64 KiB by default) |
@@ -25,7 +29,7 @@
 //! frame. Flow control: the server answers every frame before reading much further, so
 //! a client that sends faster than it reads is held back by TCP; when it still does not
 //! read, its answers queue in the session up to `--ws-send-queue` and then it is closed
-//! with 1008. Sessions that end without a close frame are recorded with 1006.
+//! with 1008.
 
 pub mod client;
 pub mod protocol;
@@ -199,6 +203,40 @@ pub fn routes() -> axum::Router<crate::app::AppState> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The rows of the close-code table in this module's header.
+    fn rows_here() -> Vec<String> {
+        include_str!("mod.rs")
+            .lines()
+            .filter_map(|l| l.strip_prefix("//! |"))
+            .map(|l| format!("|{l}"))
+            .collect()
+    }
+
+    #[test]
+    fn the_close_code_tables_here_and_in_openapi_agree() {
+        let spec: serde_yaml_ng::Value =
+            serde_yaml_ng::from_str(include_str!("../../openapi.yaml")).unwrap();
+        let text = spec["paths"]["/v1/calibrations/{id}/stream"]["get"]["description"]
+            .as_str()
+            .unwrap();
+        let in_spec: Vec<String> = text
+            .lines()
+            .map(str::trim)
+            .filter(|l| l.starts_with('|'))
+            .map(String::from)
+            .collect();
+        let here = rows_here();
+        assert!(here.len() >= 8, "{here:?}");
+        assert_eq!(here, in_spec);
+        // Every code the socket loop sends is in the table.
+        for code in ["1001", "1002", "1007", "1008", "1009"] {
+            assert!(
+                here.iter().any(|r| r.starts_with(&format!("| {code} |"))),
+                "{code}"
+            );
+        }
+    }
 
     #[tokio::test]
     async fn admits_up_to_max_and_frees_on_drop() {
