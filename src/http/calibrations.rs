@@ -94,7 +94,7 @@ fn normalization(body: NormalizationBody) -> Result<Normalization, ApiError> {
                 (90.0, s.at_90),
             ];
             for (angle, raw) in &samples {
-                check_raw(&format!("normalization sample at {angle} degrees"), raw)?;
+                check_raw(format_args!("normalization sample at {angle} degrees"), raw)?;
             }
             Normalization::fit(&samples).map_err(|e| {
                 ApiError::invalid_input(format!("normalization samples cannot be fitted: {e}"))
@@ -151,15 +151,15 @@ pub async fn create(
     let normalization = body.normalization.map(normalization).transpose()?;
     let mut fist = Vec::with_capacity(body.fist.len());
     for (i, s) in body.fist.iter().enumerate() {
-        let what = format!("fist frame {i}");
+        let what = format_args!("fist frame {i}");
         let s = match &normalization {
             Some(n) => {
-                check_raw(&what, s)?;
+                check_raw(what, s)?;
                 n.apply(s)
             }
             None => *s,
         };
-        check_normalized(&what, &s)?;
+        check_normalized(what, &s)?;
         fist.push(s);
     }
 
