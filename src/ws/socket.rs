@@ -346,3 +346,141 @@ fn classify_read_error(e: axum::Error) -> End {
         _ => End::Dropped,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::config::Config;
+    use crate::estimation::{fit_base_person, fixed_model};
+    use crate::sim::{CANDIDATE_2, SimPerson};
+    use crate::store::{CalibrationMode, NewCalibration};
+    use futures_util::{SinkExt, StreamExt};
+    use tokio_tungstenite::tungstenite::protocol::CloseFrame;
+    use tokio_tungstenite::tungstenite::protocol::frame::Frame;
+    use tokio_tungstenite::tungstenite::protocol::frame::coding::{CloseCode, Data, OpCode};
+    use tokio_tungstenite::tungstenite::{Bytes, Message};
+
+    /// A server on a free port with one calibration; its state, stream URL and stopper.
+    async fn server() -> (
+        crate::app::AppState,
+        String,
+        tokio::sync::oneshot::Sender<()>,
+        tempfile::TempDir,
+    ) {
+        let dir = tempfile::tempdir().unwrap();
+        let url = format!("sqlite://{}", dir.path().join("t.db").display());
+        let mut config = Config::new("127.0.0.1:0".parse().unwrap(), url, "adm");
+        config.load_default_profiles = false;
+        let state = crate::app::AppState::open(config).await.unwrap();
+        let rec = SimPerson::new(18.0, 3).recording("base", &CANDIDATE_2, 6, 3);
+        let (bp, _) = fit_base_person(&rec).unwrap();
+        let fist: Vec<_> = SimPerson::new(18.0, 4)
+            .fist(5, 4)
+            .iter()
+            .map(|f| f.s)
+            .collect();
+        let model = fixed_model(std::slice::from_ref(&bp), 0, None, &fist).unwrap();
+        let row = state.store.insert_base_person(bp, None).await.unwrap();
+        let cal = state
+            .store
+            .insert_calibration(NewCalibration {
+                user: "u".into(),
+                mode: CalibrationMode::Fixed(row.id),
+                base_persons: Vec::new(),
+                model,
+                normalization: None,
+            })
+            .await
+            .unwrap();
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let addr = listener.local_addr().unwrap();
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        tokio::spawn(crate::app::run(state.clone(), listener, async {
+            let _ = stopped.await;
+        }));
+        let url = format!("ws://{addr}/v1/calibrations/{}/stream", cal.id);
+        (state, url, stop, dir)
+    }
+
+    /// Sends `m`, then returns the close frame the server answers with.
+    async fn close_answer(url: &str, m: Message) -> Option<CloseFrame> {
+        let (mut ws, _) = tokio_tungstenite::connect_async(url).await.unwrap();
+        ws.send(m).await.unwrap();
+        loop {
+            match tokio::time::timeout(std::time::Duration::from_secs(5), ws.next())
+                .await
+                .expect("an answer in time")
+            {
+                Some(Ok(Message::Close(frame))) => return frame,
+                Some(Ok(_)) => continue,
+                other => panic!("no close frame: {other:?}"),
+            }
+        }
+    }
+
+    /// Waits until as many sessions as `expected` are recorded, then checks their close
+    /// codes (in any order: sessions ending in the same millisecond may list either way).
+    async fn assert_recorded(state: &crate::app::AppState, expected: &[u16]) {
+        let mut expected: Vec<Option<u16>> = expected.iter().map(|c| Some(*c)).collect();
+        expected.sort();
+        for _ in 0..100 {
+            let recent = state.store.recent_sessions(100).await.unwrap();
+            if recent.len() >= expected.len() {
+                let mut codes: Vec<_> = recent.iter().map(|r| r.close_code).collect();
+                codes.sort();
+                assert_eq!(codes, expected);
+                return;
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+        }
+        panic!("fewer than {} sessions recorded", expected.len());
+    }
+
+    #[tokio::test]
+    async fn close_codes_are_the_documented_ones() {
+        let (state, url, stop, _dir) = server().await;
+
+        // The client's own code is echoed and recorded.
+        let frame = close_answer(
+            &url,
+            Message::Close(Some(CloseFrame {
+                code: CloseCode::from(4001),
+                reason: "done".into(),
+            })),
+        )
+        .await
+        .expect("a code");
+        assert_eq!(u16::from(frame.code), 4001);
+        assert_recorded(&state, &[4001]).await;
+
+        // No code: answered without one, recorded as 1005.
+        assert!(close_answer(&url, Message::Close(None)).await.is_none());
+        assert_recorded(&state, &[4001, 1005]).await;
+
+        // A code a close frame may not carry: 1002.
+        let frame = close_answer(
+            &url,
+            Message::Close(Some(CloseFrame {
+                code: CloseCode::from(1006),
+                reason: "".into(),
+            })),
+        )
+        .await
+        .expect("a code");
+        assert_eq!(u16::from(frame.code), 1002);
+        assert_recorded(&state, &[4001, 1005, 1002]).await;
+
+        // A text message that is not UTF-8: 1007.
+        let bad = Frame::message(
+            Bytes::from_static(&[b'{', 0xff, 0xfe, b'}']),
+            OpCode::Data(Data::Text),
+            true,
+        );
+        let frame = close_answer(&url, Message::Frame(bad))
+            .await
+            .expect("a code");
+        assert_eq!(u16::from(frame.code), 1007);
+        assert_recorded(&state, &[4001, 1005, 1002, 1007]).await;
+
+        let _ = stop.send(());
+    }
+}
