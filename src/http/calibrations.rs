@@ -94,7 +94,7 @@ fn normalization(body: NormalizationBody) -> Result<Normalization, ApiError> {
                 (90.0, s.at_90),
             ];
             for (angle, raw) in &samples {
-                check_raw(&format!("normalization sample at {angle} degrees"), raw)?;
+                check_raw(format_args!("normalization sample at {angle} degrees"), raw)?;
             }
             Normalization::fit(&samples).map_err(|e| {
                 ApiError::invalid_input(format!("normalization samples cannot be fitted: {e}"))
@@ -131,7 +131,8 @@ fn out(row: &CalibrationRow) -> CalibrationOut<'_> {
     }
 }
 
-fn unknown(id: &str) -> ApiError {
+/// The 404 of every route that names a calibration, the stream included.
+pub fn unknown_calibration(id: &str) -> ApiError {
     ApiError::not_found(format!("no calibration with id {id}"))
 }
 
@@ -150,15 +151,15 @@ pub async fn create(
     let normalization = body.normalization.map(normalization).transpose()?;
     let mut fist = Vec::with_capacity(body.fist.len());
     for (i, s) in body.fist.iter().enumerate() {
-        let what = format!("fist frame {i}");
+        let what = format_args!("fist frame {i}");
         let s = match &normalization {
             Some(n) => {
-                check_raw(&what, s)?;
+                check_raw(what, s)?;
                 n.apply(s)
             }
             None => *s,
         };
-        check_normalized(&what, &s)?;
+        check_normalized(what, &s)?;
         fist.push(s);
     }
 
@@ -166,6 +167,13 @@ pub async fn create(
     let bases: Vec<BasePerson> = rows.iter().map(|r| r.profile.clone()).collect();
     let model = match &body.mode {
         CalibrationMode::Personalized => {
+            if rows.len() < 2 {
+                return Err(ApiError::insufficient_base_persons(
+                    super::error::PERSONALIZED,
+                    rows.len(),
+                    2,
+                ));
+            }
             let hsm = hand_size_model(&rows)?;
             personalized_model(&bases, &hsm, &fist)?
         }
@@ -217,7 +225,7 @@ pub async fn create(
         .store
         .get_calibration(&row.id)
         .await?
-        .ok_or_else(|| unknown(&row.id))?;
+        .ok_or_else(|| unknown_calibration(&row.id))?;
     Ok(JsonResponse::new(StatusCode::CREATED, &out(&row))
         .header(header::LOCATION, &format!("/v1/calibrations/{}", row.id)))
 }
@@ -231,7 +239,7 @@ pub async fn get(
         .store
         .get_calibration(&id)
         .await?
-        .ok_or_else(|| unknown(&id))?;
+        .ok_or_else(|| unknown_calibration(&id))?;
     Ok(JsonResponse::ok(&out(&row)))
 }
 
@@ -271,7 +279,7 @@ pub async fn delete(
         state.models.invalidate(&id);
         Ok(no_content())
     } else {
-        Err(unknown(&id))
+        Err(unknown_calibration(&id))
     }
 }
 
@@ -307,7 +315,7 @@ pub async fn estimate(
         .models
         .get(&state.store, &id)
         .await?
-        .ok_or_else(|| unknown(&id))?;
+        .ok_or_else(|| unknown_calibration(&id))?;
     let mut estimates = Vec::with_capacity(body.frames.len());
     for (i, frame) in body.frames.iter().enumerate() {
         let s = cal
