@@ -51,7 +51,9 @@ fn the_stream_documents_its_close_codes() {
     let text = spec["paths"]["/v1/calibrations/{id}/stream"]["get"]["description"]
         .as_str()
         .unwrap();
-    for code in ["1000", "1001", "1008", "1009", "1011"] {
+    for code in [
+        "1000", "1001", "1002", "1005", "1006", "1007", "1008", "1009",
+    ] {
         assert!(text.contains(code), "close code {code} undocumented");
     }
 }

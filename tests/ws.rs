@@ -262,7 +262,7 @@ async fn bad_frames_get_error_frames_and_the_session_goes_on() {
         (
             r#"{"seq": 4, "s": [1, 2, 9000, 4, 5]}"#,
             Some(4),
-            "sensor 2",
+            "sensor 3 is 9000",
         ),
         (r#"{"seq": 5}"#, Some(5), "needs \"s\""),
         (
