@@ -5,7 +5,8 @@
 mod common;
 
 use common::{
-    TestServer, assert_no_null, expect_problem, formula_profile, formula_recording, unique,
+    TestServer, assert_no_null, expect_created, expect_problem, formula_profile, formula_recording,
+    unique,
 };
 use reqwest::Method;
 use serde_json::{Value, json};
@@ -89,12 +90,8 @@ async fn base_person_lifecycle() {
         .send()
         .await
         .unwrap();
-    assert_eq!(resp.status(), 201);
-    let location = resp.headers()["location"].to_str().unwrap().to_string();
-    let created: Value = resp.json().await.unwrap();
-    assert_no_null(&created, "$");
-    let id = created["id"].as_str().unwrap().to_string();
-    assert_eq!(location, format!("/v1/base-persons/{id}"));
+    let (id, created) = expect_created(resp, "/v1/base-persons").await;
+    let location = format!("/v1/base-persons/{id}");
     assert_eq!(created["name"], name_a.as_str());
     assert_eq!(created["hand_size_cm"], h_a);
     assert!(
@@ -680,12 +677,8 @@ async fn calibration_estimate_and_listing() {
         .send()
         .await
         .unwrap();
-    assert_eq!(resp.status(), 201);
-    let location = resp.headers()["location"].to_str().unwrap().to_string();
-    let cal: Value = resp.json().await.unwrap();
-    assert_no_null(&cal, "$");
-    let cal_id = cal["id"].as_str().unwrap().to_string();
-    assert_eq!(location, format!("/v1/calibrations/{cal_id}"));
+    let (cal_id, cal) = expect_created(resp, "/v1/calibrations").await;
+    let location = format!("/v1/calibrations/{cal_id}");
     assert_eq!(cal["user"], user.as_str());
     assert!(
         cal["hand_size_cm"].is_f64() && cal["extrapolated"].is_boolean(),

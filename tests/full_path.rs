@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{TestServer, unique};
+use common::{TestServer, expect_created, unique};
 use futures_util::{SinkExt, StreamExt};
 use handfit::sim::{BOTTLE, CANDIDATE_2, SimPerson};
 use reqwest::{Method, StatusCode};
@@ -34,16 +34,7 @@ async fn thesis_path_over_http_and_websocket() {
             .send()
             .await
             .unwrap();
-        assert_eq!(
-            resp.status(),
-            StatusCode::CREATED,
-            "{}",
-            resp.text().await.unwrap()
-        );
-        let location = resp.headers()["location"].to_str().unwrap().to_string();
-        let body: Value = resp.json().await.unwrap();
-        let id = body["id"].as_str().expect("base person id").to_string();
-        assert_eq!(location, format!("/v1/base-persons/{id}"));
+        let (id, _) = expect_created(resp, "/v1/base-persons").await;
         ids.push(id);
     }
 

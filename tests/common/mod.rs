@@ -573,3 +573,27 @@ pub fn formula_recording(name: &str, hand_size_cm: f64) -> serde_json::Value {
         "motions": { "standard": trials(1.6), "tripod": trials(1.0) },
     })
 }
+
+/// Asserts a `201 Created` whose `Location` is `{collection}/{id}` of the body's `id`
+/// and whose body holds no `null`; returns the id and the body.
+pub async fn expect_created(
+    resp: reqwest::Response,
+    collection: &str,
+) -> (String, serde_json::Value) {
+    let status = resp.status().as_u16();
+    let location = resp
+        .headers()
+        .get("location")
+        .map(|v| v.to_str().unwrap().to_string());
+    let text = resp.text().await.unwrap();
+    assert_eq!(status, 201, "status for body {text}");
+    let body: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_no_null(&body, "$");
+    let id = body["id"].as_str().expect("an id").to_string();
+    assert_eq!(
+        location,
+        Some(format!("{collection}/{id}")),
+        "Location header"
+    );
+    (id, body)
+}
