@@ -8,12 +8,13 @@
 //!   what any base person recorded (the cubics clamp to their fitted range), so they
 //!   are allowed `-180..=360`: room for any glove, while raw values sent by mistake as
 //!   normalized ones (they run to 4095) and plainly wrong numbers are refused.
-//!   This is the estimation layer's recording band too (`Recording::validate`,
-//!   `BasePerson::validate`), checked again there.
-//! - Joint angles (reference glove) lie in `-90..=180` degrees.
-//! - Hand sizes (wrist crease to middle fingertip) lie in `10..=30` cm.
+//!   This is the estimation layer's recording band too.
+//! - Recordings and profiles are held to the estimation layer's own checks
+//!   (`Recording::validate`, `BasePerson::validate`: sensor and angle bands, hand size,
+//!   shapes, covariances), which already say what is wrong; this layer adds only the
+//!   limits on names.
 use super::error::ApiError;
-use crate::estimation::{BasePerson, JointAngles, Recording, Sensors};
+use crate::estimation::{BasePerson, Recording, Sensors};
 use crate::store::LoadedCalibration;
 use std::fmt::Display;
 
@@ -21,10 +22,6 @@ pub const RAW_MIN: f64 = 0.0;
 pub const RAW_MAX: f64 = 4095.0;
 pub const NORMALIZED_MIN: f64 = crate::estimation::numeric::SENSOR_BAND.0;
 pub const NORMALIZED_MAX: f64 = crate::estimation::numeric::SENSOR_BAND.1;
-pub const ANGLE_MIN: f64 = -90.0;
-pub const ANGLE_MAX: f64 = 180.0;
-pub const HAND_SIZE_MIN: f64 = 10.0;
-pub const HAND_SIZE_MAX: f64 = 30.0;
 /// Longest base person or user name, in characters.
 pub const NAME_MAX: usize = 200;
 
@@ -68,24 +65,6 @@ pub fn check_normalized(what: impl Display, s: &Sensors) -> Result<(), ApiError>
     )
 }
 
-pub fn check_angles(what: impl Display, a: &JointAngles) -> Result<(), ApiError> {
-    for f in 0..5 {
-        for j in 0..3 {
-            in_range(
-                || format!("{what}, finger {} joint {}", f + 1, j + 1),
-                a[(f, j)],
-                ANGLE_MIN,
-                ANGLE_MAX,
-            )?;
-        }
-    }
-    Ok(())
-}
-
-pub fn check_hand_size(what: &str, h: f64) -> Result<(), ApiError> {
-    in_range(|| what.to_string(), h, HAND_SIZE_MIN, HAND_SIZE_MAX)
-}
-
 pub fn check_name(what: &str, name: &str) -> Result<(), ApiError> {
     if name.trim().is_empty() {
         return Err(ApiError::invalid_input(format!("{what} is empty")));
@@ -103,41 +82,20 @@ pub fn check_name(what: &str, name: &str) -> Result<(), ApiError> {
     Ok(())
 }
 
-/// Boundary checks of a fitted profile received from outside (names, hand size, fist
-/// within bounds), then the estimation layer's own structural checks.
+/// A fitted profile received from outside: its name's limits, then the estimation
+/// layer's own checks (bands, shapes, covariances).
 pub fn validate_profile(p: &BasePerson) -> Result<(), ApiError> {
     check_name("profile name", &p.name)?;
-    check_hand_size("profile hand_size_cm", p.hand_size_cm)?;
-    check_normalized("profile fist", &p.fist)?;
-    if p.motions.is_empty() {
-        return Err(ApiError::invalid_input("the profile has no motions"));
-    }
     p.validate()?;
     Ok(())
 }
 
-/// Boundary checks of a recording before it is fitted.
+/// A recording before it is fitted: the limits on its names, then the estimation
+/// layer's own checks (bands, trial and frame counts).
 pub fn validate_recording(r: &Recording) -> Result<(), ApiError> {
     check_name("recording name", &r.name)?;
-    check_hand_size("recording hand_size_cm", r.hand_size_cm)?;
-    if r.fist.is_empty() {
-        return Err(ApiError::invalid_input("the recording has no fist frames"));
-    }
-    for (i, s) in r.fist.iter().enumerate() {
-        check_normalized(format_args!("fist frame {i}"), s)?;
-    }
-    if r.motions.is_empty() {
-        return Err(ApiError::invalid_input("the recording has no motions"));
-    }
-    for (motion, trials) in &r.motions {
+    for motion in r.motions.keys() {
         check_name("motion name", motion)?;
-        for (t, trial) in trials.iter().enumerate() {
-            for (i, f) in trial.0.iter().enumerate() {
-                let what = format_args!("motion {motion}, trial {t}, frame {i}");
-                check_normalized(what, &f.s)?;
-                check_angles(what, &f.angles)?;
-            }
-        }
     }
     r.validate()?;
     Ok(())
