@@ -32,18 +32,21 @@ pub struct Session {
     last_seq: Option<u64>,
     /// The last answer, reused from frame to frame.
     out: Vec<u8>,
+    /// One ratio per motion of the model, reused from frame to frame.
+    ratios: Vec<f64>,
 }
 
 impl Session {
     pub fn new(calibration: Arc<LoadedCalibration>, estimator: EstimatorKind) -> Session {
         Session {
-            calibration,
             estimator,
             frames: 0,
             errors: 0,
             out_of_order: 0,
             last_seq: None,
             out: Vec::with_capacity(512),
+            ratios: vec![0.0; calibration.model.motion_names().len()],
+            calibration,
         }
     }
 
@@ -97,16 +100,16 @@ impl Session {
         let s = cal
             .prepare(&f.s)
             .map_err(|e| FrameError::invalid(Some(f.seq), e.detail()))?;
-        let est = cal
+        let angles = cal
             .model
-            .estimate(&s, self.estimator)
+            .estimate_into(&s, self.estimator, &mut self.ratios)
             .map_err(|e| FrameError {
                 seq: Some(f.seq),
                 code: protocol::codes::ESTIMATION_FAILED,
                 detail: e.to_string(),
             })?;
         // serde_json writes a NaN as `null`: never send one where a number belongs.
-        if est.angles.iter().chain(&est.ratios).any(|v| !v.is_finite()) {
+        if angles.iter().chain(&self.ratios).any(|v| !v.is_finite()) {
             return Err(FrameError {
                 seq: Some(f.seq),
                 code: protocol::codes::ESTIMATION_FAILED,
@@ -117,9 +120,9 @@ impl Session {
             &mut self.out,
             &EstimateOut {
                 seq: f.seq,
-                angles: &est.angles,
+                angles: &angles,
                 motion_names: cal.model.motion_names(),
-                ratios: &est.ratios,
+                ratios: &self.ratios,
                 t: f.t.as_ref(),
             },
         );
