@@ -4,7 +4,7 @@
 //! killed and restarted) without the replica hanging or needing a restart of its own:
 //! - every operation of the store has a deadline ([`super::OPERATION_DEADLINE`]); a
 //!   connection whose operation failed on the database or ran out of time is closed,
-//!   not returned to the pool ([`super::conn`]), so one whose peer is gone is never
+//!   not returned to the pool (`conn`), so one whose peer is gone is never
 //!   used, or pinged on the way back, again;
 //! - a pooled connection is pinged before it is handed out (a server restarted since
 //!   has closed it), and opening or pinging one is bounded by [`ACQUIRE_TIMEOUT`];
@@ -23,6 +23,9 @@ use super::schema;
 use sqlx::postgres::{PgConnectOptions, PgPool, PgPoolOptions};
 use std::str::FromStr;
 use std::time::Duration;
+
+/// The database's tables and views, for [`schema::inspect`].
+const TABLES: &str = "SELECT table_name::text FROM information_schema.tables WHERE table_schema = current_schema() ORDER BY 1";
 
 pub(super) static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("migrations/postgres");
 
@@ -91,7 +94,9 @@ impl PgBackend {
             .map_err(open_err)?;
         let found = {
             let mut conn = pool.acquire().await.map_err(open_err)?;
-            inspect(&mut conn).await.map_err(open_err)?
+            schema::inspect::<sqlx::Postgres>(&mut conn, TABLES, &MIGRATOR)
+                .await
+                .map_err(open_err)?
         };
         if let Some(found) = found {
             pool.close().await;
@@ -137,21 +142,4 @@ impl PgBackend {
     pub async fn close(&self) {
         self.pool.close().await;
     }
-}
-
-/// `None` when the database is new or handfit's; otherwise what it holds instead.
-async fn inspect(conn: &mut sqlx::PgConnection) -> Result<Option<String>, sqlx::Error> {
-    let tables: Vec<String> = sqlx::query_scalar(
-        "SELECT table_name::text FROM information_schema.tables WHERE table_schema = current_schema() ORDER BY 1",
-    )
-    .fetch_all(&mut *conn)
-    .await?;
-    let first: Option<Vec<u8>> = if tables.iter().any(|t| t == schema::MIGRATIONS_TABLE) {
-        sqlx::query_scalar("SELECT checksum FROM _sqlx_migrations WHERE version = 1")
-            .fetch_optional(&mut *conn)
-            .await?
-    } else {
-        None
-    };
-    Ok(schema::judge(&tables, first.as_deref(), &MIGRATOR))
 }

@@ -6,6 +6,31 @@ use sqlx::migrate::Migrator;
 /// Where sqlx records the migrations applied.
 pub const MIGRATIONS_TABLE: &str = "_sqlx_migrations";
 
+/// `None` when the database behind `conn` is new or handfit's; otherwise what it holds
+/// instead. `tables_sql` lists the database's tables and views, in its own dialect.
+pub async fn inspect<DB>(
+    conn: &mut DB::Connection,
+    tables_sql: &'static str,
+    ours: &Migrator,
+) -> Result<Option<String>, sqlx::Error>
+where
+    DB: sqlx::Database,
+    for<'e> &'e mut DB::Connection: sqlx::Executor<'e, Database = DB>,
+    for<'q> DB::Arguments<'q>: sqlx::IntoArguments<'q, DB>,
+    (String,): for<'r> sqlx::FromRow<'r, DB::Row>,
+    (Vec<u8>,): for<'r> sqlx::FromRow<'r, DB::Row>,
+{
+    let tables: Vec<String> = sqlx::query_scalar(tables_sql).fetch_all(&mut *conn).await?;
+    let first: Option<Vec<u8>> = if tables.iter().any(|t| t == MIGRATIONS_TABLE) {
+        sqlx::query_scalar("SELECT checksum FROM _sqlx_migrations WHERE version = 1")
+            .fetch_optional(&mut *conn)
+            .await?
+    } else {
+        None
+    };
+    Ok(judge(&tables, first.as_deref(), ours))
+}
+
 /// `None` when the database may be migrated; otherwise what it holds instead, for the
 /// error. `tables` are the database's tables and views; `first` the checksum its
 /// migrations table records for version 1, if any.

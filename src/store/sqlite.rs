@@ -6,7 +6,7 @@
 //! type: after a failed write (a full disk, say) that type's count of open
 //! transactions can stay at one while SQLite has already rolled back, and every later
 //! write on the connection is refused. A failed write's connection is closed instead
-//! (see [`super::conn`]) and the next write opens a fresh one.
+//! (see `conn`) and the next write opens a fresh one.
 use super::conn::{Conn, Lease};
 use super::error::{StoreError, Unavailable};
 use super::schema;
@@ -20,6 +20,8 @@ use std::time::Duration;
 /// `503` (`Retry-After: 1`).
 pub const BUSY_TIMEOUT: Duration = Duration::from_secs(5);
 const READERS: u32 = 4;
+/// The database's tables and views, for [`schema::inspect`].
+const TABLES: &str = "SELECT name FROM sqlite_master WHERE type IN ('table', 'view') AND name NOT LIKE 'sqlite\\_%' ESCAPE '\\' ORDER BY name";
 
 pub(super) static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("migrations/sqlite");
 
@@ -73,7 +75,9 @@ impl SqliteBackend {
                 .connect()
                 .await
                 .map_err(open_err)?;
-            let found = inspect(&mut conn).await.map_err(open_err);
+            let found = schema::inspect::<sqlx::Sqlite>(&mut conn, TABLES, &MIGRATOR)
+                .await
+                .map_err(open_err);
             let _ = conn.close().await;
             if let Some(found) = found? {
                 return Err(StoreError::Foreign { what, found });
@@ -161,21 +165,4 @@ impl SqliteBackend {
         self.reader.close().await;
         self.writer.close().await;
     }
-}
-
-/// `None` when the database is new or handfit's; otherwise what it holds instead.
-async fn inspect(conn: &mut sqlx::SqliteConnection) -> Result<Option<String>, sqlx::Error> {
-    let tables: Vec<String> = sqlx::query_scalar(
-        "SELECT name FROM sqlite_master WHERE type IN ('table', 'view') AND name NOT LIKE 'sqlite\\_%' ESCAPE '\\' ORDER BY name",
-    )
-    .fetch_all(&mut *conn)
-    .await?;
-    let first: Option<Vec<u8>> = if tables.iter().any(|t| t == schema::MIGRATIONS_TABLE) {
-        sqlx::query_scalar("SELECT checksum FROM _sqlx_migrations WHERE version = 1")
-            .fetch_optional(&mut *conn)
-            .await?
-    } else {
-        None
-    };
-    Ok(schema::judge(&tables, first.as_deref(), &MIGRATOR))
 }

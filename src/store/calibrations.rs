@@ -1,0 +1,138 @@
+//! Calibrations: each user's generated model with the base persons it was made from,
+//! listed newest first.
+use super::{
+    CalibrationRow, CalibrationSummary, Lock, NewCalibration, Store, StoreError, from_json, to_json,
+};
+use crate::clock::now_rfc3339;
+
+impl Store {
+    pub async fn insert_calibration(
+        &self,
+        new: NewCalibration,
+    ) -> Result<CalibrationRow, StoreError> {
+        let row = CalibrationRow {
+            id: uuid::Uuid::new_v4().to_string(),
+            user: new.user,
+            mode: new.mode,
+            hand_size_cm: new.model.hand_size_cm,
+            extrapolated: new.model.extrapolated,
+            base_persons: new.base_persons,
+            model: new.model,
+            normalization: new.normalization,
+            created_at: now_rfc3339(),
+        };
+        self.write(Lock::Rows, async |c| {
+            c.query(
+                "INSERT INTO calibrations (id, \"user\", mode, hand_size_cm, extrapolated, base_persons, model, normalization, created_at) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9)",
+            )
+            .bind(row.id.as_str())
+            .bind(row.user.as_str())
+            .bind(to_json(&row.mode))
+            .bind(row.hand_size_cm)
+            .bind(row.extrapolated)
+            .bind(to_json(&row.base_persons))
+            .bind(to_json(&row.model))
+            .bind(row.normalization.as_ref().map(to_json))
+            .bind(row.created_at.as_str())
+            .execute()
+            .await?;
+            Ok(())
+        })
+        .await?;
+        Ok(row)
+    }
+
+    pub async fn get_calibration(&self, id: &str) -> Result<Option<CalibrationRow>, StoreError> {
+        let row = self
+            .read(async |c| {
+                Ok(c
+                    .query(
+                        "SELECT id, \"user\", mode, hand_size_cm, extrapolated, base_persons, model, normalization, created_at FROM calibrations WHERE id = $1",
+                    )
+                    .bind(id)
+                    .fetch_optional()
+                    .await?)
+            })
+            .await?;
+        let Some(r) = row else { return Ok(None) };
+        let id: String = r.get("id")?;
+        let mode: String = r.get("mode")?;
+        let base_persons: String = r.get("base_persons")?;
+        let model: String = r.get("model")?;
+        let normalization: Option<String> = r.get("normalization")?;
+        Ok(Some(CalibrationRow {
+            mode: from_json("calibration", &id, &mode)?,
+            base_persons: from_json("calibration", &id, &base_persons)?,
+            model: from_json("calibration", &id, &model)?,
+            normalization: normalization
+                .map(|n| from_json("calibration", &id, &n))
+                .transpose()?,
+            user: r.get("user")?,
+            hand_size_cm: r.get("hand_size_cm")?,
+            extrapolated: r.get("extrapolated")?,
+            created_at: r.get("created_at")?,
+            id,
+        }))
+    }
+
+    /// Newest first; `user` filters.
+    pub async fn list_calibrations(
+        &self,
+        user: Option<&str>,
+        limit: usize,
+    ) -> Result<Vec<CalibrationSummary>, StoreError> {
+        let limit = i64::try_from(limit).unwrap_or(i64::MAX);
+        let rows = self
+            .read(async |c| {
+                Ok(c
+                    .query(
+                        "SELECT id, \"user\", mode, hand_size_cm, extrapolated, normalization IS NOT NULL AS raw_frames, created_at FROM calibrations WHERE ($1 IS NULL OR \"user\" = $1) ORDER BY created_at DESC, id LIMIT $2",
+                    )
+                    .bind(user)
+                    .bind(limit)
+                    .fetch_all()
+                    .await?)
+            })
+            .await?;
+        rows.iter()
+            .map(|r| {
+                let id: String = r.get("id")?;
+                let mode: String = r.get("mode")?;
+                Ok(CalibrationSummary {
+                    mode: from_json("calibration", &id, &mode)?,
+                    user: r.get("user")?,
+                    hand_size_cm: r.get("hand_size_cm")?,
+                    extrapolated: r.get("extrapolated")?,
+                    raw_frames: r.get("raw_frames")?,
+                    created_at: r.get("created_at")?,
+                    id,
+                })
+            })
+            .collect()
+    }
+
+    pub async fn delete_calibration(&self, id: &str) -> Result<bool, StoreError> {
+        self.write(Lock::Rows, async |c| {
+            let n = c
+                .query("DELETE FROM calibrations WHERE id = $1")
+                .bind(id)
+                .execute()
+                .await?;
+            Ok(n > 0)
+        })
+        .await
+    }
+
+    /// True when a calibration with this id is stored (one read of the primary key's
+    /// index), so a server can check a calibration it keeps prepared is still there.
+    pub async fn calibration_exists(&self, id: &str) -> Result<bool, StoreError> {
+        self.read(async |c| {
+            Ok(c.query("SELECT id FROM calibrations WHERE id = $1")
+                .bind(id)
+                .fetch_optional()
+                .await?
+                .is_some())
+        })
+        .await
+    }
+}

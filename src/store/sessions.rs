@@ -1,0 +1,199 @@
+//! Records of finished sessions, and their pruning to a [`Retention`].
+use super::{Inner, Lock, Store, StoreError};
+use std::sync::Weak;
+use std::time::{Duration, SystemTime};
+use tokio_util::sync::CancellationToken;
+
+/// How often session records are pruned to the retention.
+const PRUNE_EVERY: Duration = Duration::from_secs(60);
+/// Rows deleted per transaction when pruning, so the write lock is held briefly.
+const PRUNE_BATCH: i64 = 5000;
+
+/// How many finished sessions' records are kept, and for how long.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Retention {
+    /// Records of sessions that ended longer ago are deleted.
+    pub max_age: Duration,
+    /// Past this many, the oldest are deleted.
+    pub max_rows: u64,
+}
+
+impl Retention {
+    pub const DEFAULT: Retention = Retention {
+        max_age: Duration::from_secs(30 * 24 * 3600),
+        max_rows: 100_000,
+    };
+}
+
+impl Default for Retention {
+    fn default() -> Retention {
+        Retention::DEFAULT
+    }
+}
+
+/// One finished WebSocket session.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct SessionRecord {
+    pub id: String,
+    pub calibration_id: String,
+    /// RFC 3339.
+    pub started_at: String,
+    pub ended_at: String,
+    pub frames: u64,
+    pub errors: u64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub close_code: Option<u16>,
+}
+
+impl Store {
+    /// Stores a finished session's record. Writing the same record again (a retry
+    /// after an answer that was lost) stores it once.
+    pub async fn record_session(&self, rec: &SessionRecord) -> Result<(), StoreError> {
+        self.write(Lock::Rows, async |c| {
+            c.query(
+                "INSERT INTO sessions (id, calibration_id, started_at, ended_at, frames, errors, close_code) VALUES ($1, $2, $3, $4, $5, $6, $7) ON CONFLICT (id) DO NOTHING",
+            )
+            .bind(rec.id.as_str())
+            .bind(rec.calibration_id.as_str())
+            .bind(rec.started_at.as_str())
+            .bind(rec.ended_at.as_str())
+            .bind(i64::try_from(rec.frames).unwrap_or(i64::MAX))
+            .bind(i64::try_from(rec.errors).unwrap_or(i64::MAX))
+            .bind(rec.close_code.map(i64::from))
+            .execute()
+            .await?;
+            Ok(())
+        })
+        .await
+    }
+
+    /// The most recently ended sessions, newest first.
+    pub async fn recent_sessions(&self, limit: usize) -> Result<Vec<SessionRecord>, StoreError> {
+        let limit = i64::try_from(limit).unwrap_or(i64::MAX);
+        let rows = self
+            .read(async |c| {
+                Ok(c
+                    .query(
+                        "SELECT id, calibration_id, started_at, ended_at, frames, errors, close_code FROM sessions ORDER BY ended_at DESC, id LIMIT $1",
+                    )
+                    .bind(limit)
+                    .fetch_all()
+                    .await?)
+            })
+            .await?;
+        rows.iter()
+            .map(|r| {
+                let frames: i64 = r.get("frames")?;
+                let errors: i64 = r.get("errors")?;
+                let close_code: Option<i64> = r.get("close_code")?;
+                Ok(SessionRecord {
+                    id: r.get("id")?,
+                    calibration_id: r.get("calibration_id")?,
+                    started_at: r.get("started_at")?,
+                    ended_at: r.get("ended_at")?,
+                    frames: frames.max(0) as u64,
+                    errors: errors.max(0) as u64,
+                    close_code: close_code.and_then(|c| u16::try_from(c).ok()),
+                })
+            })
+            .collect()
+    }
+
+    /// The number of session records stored.
+    pub async fn count_sessions(&self) -> Result<u64, StoreError> {
+        self.read(async |c| {
+            let n: i64 = c
+                .query("SELECT COUNT(*) AS n FROM sessions")
+                .fetch_one()
+                .await?
+                .get("n")?;
+            Ok(n.max(0) as u64)
+        })
+        .await
+    }
+
+    /// Deletes the session records the retention does not keep: those that ended
+    /// before `max_age` ago, then the oldest past `max_rows`. Returns how many. Runs
+    /// every minute by itself; in batches, so other writes wait little.
+    pub async fn prune_sessions(&self) -> Result<u64, StoreError> {
+        let Retention { max_age, max_rows } = self.inner.retention;
+        let cutoff = SystemTime::now()
+            .checked_sub(max_age)
+            .filter(|t| *t > SystemTime::UNIX_EPOCH)
+            .map(|t| humantime::format_rfc3339_millis(t).to_string());
+        let mut deleted = 0;
+        if let Some(cutoff) = cutoff {
+            loop {
+                let n = self
+                    .write(Lock::Rows, async |c| {
+                        Ok(c.query(
+                            "DELETE FROM sessions WHERE id IN (SELECT id FROM sessions WHERE ended_at < $1 ORDER BY ended_at LIMIT $2)",
+                        )
+                        .bind(cutoff.as_str())
+                        .bind(PRUNE_BATCH)
+                        .execute()
+                        .await?)
+                    })
+                    .await?;
+                deleted += n;
+                if n < PRUNE_BATCH as u64 {
+                    break;
+                }
+            }
+        }
+        // The oldest record kept: the `max_rows`-th newest.
+        let keep = i64::try_from(max_rows.max(1) - 1).unwrap_or(i64::MAX);
+        loop {
+            let oldest = self
+                .read(async |c| {
+                    Ok(c.query(
+                        "SELECT ended_at, id FROM sessions ORDER BY ended_at DESC, id DESC LIMIT 1 OFFSET $1",
+                    )
+                    .bind(keep)
+                    .fetch_optional()
+                    .await?)
+                })
+                .await?;
+            let Some(oldest) = oldest else { break };
+            let (ended_at, id): (String, String) = (oldest.get("ended_at")?, oldest.get("id")?);
+            let n = self
+                .write(Lock::Rows, async |c| {
+                    Ok(c.query(
+                        "DELETE FROM sessions WHERE id IN (SELECT id FROM sessions WHERE ended_at < $1 OR (ended_at = $1 AND id < $2) ORDER BY ended_at, id LIMIT $3)",
+                    )
+                    .bind(ended_at.as_str())
+                    .bind(id.as_str())
+                    .bind(PRUNE_BATCH)
+                    .execute()
+                    .await?)
+                })
+                .await?;
+            deleted += n;
+            if n < PRUNE_BATCH as u64 {
+                break;
+            }
+        }
+        if deleted > 0 {
+            tracing::info!(deleted, "session records pruned to the retention");
+        }
+        Ok(deleted)
+    }
+}
+
+/// Prunes session records every [`PRUNE_EVERY`], the first time at once, until the
+/// store is closed or dropped.
+pub(super) async fn prune_periodically(store: Weak<Inner>, stop: CancellationToken) {
+    let mut every = tokio::time::interval(PRUNE_EVERY);
+    every.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tokio::select! {
+            () = stop.cancelled() => return,
+            _ = every.tick() => {}
+        }
+        let Some(inner) = store.upgrade() else { return };
+        let store = Store { inner };
+        if let Err(e) = store.prune_sessions().await {
+            tracing::warn!(error = %crate::error_chain::chain(&e), "session records could not be pruned; trying again later");
+        }
+    }
+}
