@@ -1,5 +1,4 @@
-//! The server: state shared by every route and session ([`AppState`], passed once),
-//! the router assembled from the REST table, the streaming route and the fallbacks
+//! The server: the router assembled from the REST table, the streaming route and the fallbacks
 //! ([`router`]), and the builder that takes a bound listener and a shutdown future
 //! ([`Server`]), so tests can bind port 0.
 //!
@@ -9,16 +8,13 @@
 //! passes `defaults::HEADER_LIMIT` is answered 431. Bodies are bounded by the body guard
 //! (`crate::http::body`): deadline, minimum rate, bytes in flight.
 use crate::config::Config;
-use crate::metrics::Metrics;
-use crate::service::Service;
-use crate::service::bundled::BundledError;
+use crate::state::{AppState, ServeError};
 use axum::Router;
 use axum::extract::{ConnectInfo, DefaultBodyLimit, Request};
 use axum::http::Method;
 use hyper_util::rt::{TokioIo, TokioTimer};
 use std::future::Future;
 use std::net::SocketAddr;
-use std::sync::Arc;
 use std::time::Duration;
 use tokio::net::TcpListener;
 use tower::ServiceExt;
@@ -29,43 +25,6 @@ use tower::ServiceExt;
 const SESSION_DRAIN: Duration = Duration::from_secs(4);
 const CONNECTION_DRAIN: Duration = Duration::from_secs(3);
 const RECORD_DRAIN: Duration = Duration::from_secs(2);
-
-/// Passed once to the router; cheap to clone.
-#[derive(Clone)]
-pub struct AppState {
-    pub config: Arc<Config>,
-    pub service: Service,
-    pub metrics: Arc<Metrics>,
-    /// Bounds on reading request bodies, and the bytes they hold now.
-    pub bodies: crate::http::body::BodyGuard,
-}
-
-/// Why the server could not start.
-#[derive(Debug, thiserror::Error)]
-pub enum ServeError {
-    #[error(transparent)]
-    Store(#[from] crate::store::StoreError),
-    #[error(transparent)]
-    Bundled(#[from] BundledError),
-}
-
-impl AppState {
-    /// Opens the database and, when it has never held a base person, loads the
-    /// bundled profiles the configuration names. Starts the session recorder, so it
-    /// must run inside a Tokio runtime.
-    pub async fn open(config: Config) -> Result<AppState, ServeError> {
-        let store =
-            crate::store::Store::open_with(&config.database_url, config.session_retention).await?;
-        crate::service::bundled::load(&store, &config.default_profiles).await?;
-        let metrics = Arc::new(Metrics::new());
-        Ok(AppState {
-            service: Service::new(&config, store, metrics.clone()),
-            bodies: crate::http::body::BodyGuard::new(&config),
-            config: Arc::new(config),
-            metrics,
-        })
-    }
-}
 
 /// The server, opened and ready to serve.
 pub struct Server {
@@ -307,11 +266,7 @@ mod tests {
     use tower::ServiceExt;
 
     async fn app() -> (Router, tempfile::TempDir) {
-        let dir = tempfile::tempdir().unwrap();
-        let url = format!("sqlite://{}", dir.path().join("t.db").display());
-        let mut config = crate::config::Config::new("127.0.0.1:0".parse().unwrap(), url, "adm");
-        config.default_profiles = crate::config::DefaultProfiles::None;
-        let state = AppState::open(config).await.unwrap();
+        let (state, dir) = AppState::scratch().await;
         (router(state), dir)
     }
 

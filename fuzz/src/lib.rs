@@ -10,7 +10,7 @@ pub const ADMIN: &str = "fuzz-admin-token";
 
 pub struct App {
     pub runtime: tokio::runtime::Runtime,
-    pub state: handfit::app::AppState,
+    pub state: handfit::state::AppState,
     pub router: axum::Router,
     /// A calibration made from the bundled base persons, for the session target.
     pub calibration: Arc<handfit::service::calibrations::PreparedCalibration>,
@@ -29,7 +29,7 @@ pub fn app() -> &'static App {
         let url = format!("sqlite://{}", dir.join("fuzz.db").display());
         let config = handfit::config::Config::new("127.0.0.1:0".parse().unwrap(), url, ADMIN);
         let state = runtime
-            .block_on(handfit::app::AppState::open(config))
+            .block_on(handfit::state::AppState::open(config))
             .expect("state");
         let router = handfit::app::router(state.clone());
         let req = Request::post("/v1/calibrations")

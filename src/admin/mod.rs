@@ -16,18 +16,18 @@
 //! sends it only in the `Authorization` header of calls to the public REST API; it uses
 //! no route of its own beyond these static files.
 //!
-//! Every answer carries the headers of [`security_headers`]: a Content-Security-Policy
+//! Every answer carries the headers of `security_headers`: a Content-Security-Policy
 //! that allows scripts, styles and connections from this origin only (no inline script
 //! or style anywhere) and no framing, `X-Content-Type-Options: nosniff`, and no referrer.
 pub mod docs;
 
-use crate::app::AppState;
 use crate::http::ApiError;
 use crate::problem::ProblemCode;
+use crate::state::AppState;
 use axum::Router;
-use axum::extract::{Path, Request};
+use axum::extract::Path;
 use axum::http::{HeaderMap, HeaderValue, Method, StatusCode, header};
-use axum::middleware::{self, Next};
+use axum::middleware;
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use include_dir::{Dir, include_dir};
@@ -76,7 +76,7 @@ pub fn routes() -> Router<AppState> {
         .route("/admin/{file}", get(asset))
         .route("/admin/recordings", get(recordings))
         .route("/admin/recordings/{file}", get(recording))
-        .route_layer(middleware::from_fn(refuse_query))
+        .route_layer(middleware::from_fn(crate::http::refuse_query))
         .layer(middleware::map_response(security_headers))
 }
 
@@ -101,27 +101,6 @@ async fn security_headers(mut res: Response) -> Response {
     h.entry(header::CACHE_CONTROL)
         .or_insert(HeaderValue::from_static("no-cache"));
     res
-}
-
-/// These routes take no query; one is refused (names only: a value may be a token),
-/// as on every other route of the server.
-async fn refuse_query(req: Request, next: Next) -> Response {
-    match req.uri().query() {
-        Some(q) if !q.is_empty() => {
-            let names: Vec<String> = q
-                .split('&')
-                .filter(|p| !p.is_empty())
-                .map(|p| format!("`{}`", p.split_once('=').map_or(p, |(n, _)| n)))
-                .collect();
-            ApiError::invalid_input(format!(
-                "unknown query parameter {}: {} takes no query parameters",
-                names.join(", "),
-                req.uri().path()
-            ))
-            .into_response()
-        }
-        _ => next.run(req).await,
-    }
 }
 
 fn content_type(name: &str) -> &'static str {
@@ -304,14 +283,11 @@ async fn recording(Path(file): Path<String>) -> Result<Response, ApiError> {
 mod tests {
     use super::*;
     use axum::body::Body;
+    use axum::extract::Request;
     use tower::ServiceExt;
 
     async fn app() -> (Router, tempfile::TempDir) {
-        let dir = tempfile::tempdir().unwrap();
-        let url = format!("sqlite://{}", dir.path().join("t.db").display());
-        let mut config = crate::config::Config::new("127.0.0.1:0".parse().unwrap(), url, "adm");
-        config.default_profiles = crate::config::DefaultProfiles::None;
-        let state = AppState::open(config).await.unwrap();
+        let (state, dir) = AppState::scratch().await;
         (crate::app::router(state), dir)
     }
 

@@ -91,7 +91,7 @@ pub enum StartError {
         source: std::io::Error,
     },
     #[error(transparent)]
-    Serve(#[from] crate::app::ServeError),
+    Serve(#[from] crate::state::ServeError),
     #[error("cannot write to standard output")]
     Stdout(#[source] std::io::Error),
 }

@@ -2,8 +2,8 @@
 //! URLs end up in logs and histories, so REST never reads `?token=`). The rules of who
 //! may do what are the service's ([`crate::service::auth`]).
 use super::error::ApiError;
-use crate::app::AppState;
 use crate::service::auth::Presented;
+use crate::state::AppState;
 use axum::extract::FromRequestParts;
 use axum::http::{HeaderMap, header, request::Parts};
 

@@ -4,9 +4,9 @@
 use super::error::ApiError;
 use super::extract::{Json, JsonResponse, Query};
 use super::{Admin, Client, no_content};
-use crate::app::AppState;
 use crate::estimation::{BasePerson, CovarianceTest, FitDiagnostics, Recording};
 use crate::service::base_persons::{BasePersonInput, HAND_SIZE_MODEL};
+use crate::state::AppState;
 use crate::store::BasePersonRow;
 use axum::extract::{Path, State};
 use axum::http::{StatusCode, header};

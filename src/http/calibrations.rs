@@ -4,11 +4,11 @@
 use super::error::ApiError;
 use super::extract::{Json, JsonResponse, Query};
 use super::{Client, no_content};
-use crate::app::AppState;
 use crate::estimation::{
     EstimatorKind, Normalization, ObjectDims, Sensors, Smoothing, UserModel, wire,
 };
 use crate::service::calibrations::{CalibrationInput, EstimatorChoice, NormalizationInput};
+use crate::state::AppState;
 use crate::store::{CalibrationMode, CalibrationRow, UsedBasePerson};
 use axum::extract::{Path, State};
 use axum::http::{StatusCode, header};

@@ -2,7 +2,7 @@
 //! problem+json ([`ApiError`]). Handlers are thin: they turn requests into calls of
 //! the service ([`crate::service`]) and its answers into responses.
 //!
-//! The routes live in one table ([`route_table`]): the REST router is built from it and
+//! The routes live in one table (`route_table`): the REST router is built from it and
 //! the server's route list (which the OpenAPI test checks against `openapi.yaml`) reads
 //! it, so the two cannot drift apart.
 mod auth;
@@ -17,8 +17,8 @@ mod sessions;
 pub use auth::{Admin, Client};
 pub use error::{Answered, ApiError, PROBLEM_JSON};
 
-use crate::app::AppState;
 use crate::problem::ProblemCode;
+use crate::state::AppState;
 use axum::Router;
 use axum::body::Body;
 use axum::extract::{Request, State};
@@ -65,7 +65,7 @@ where
 
 /// Refuses a request to a route that takes no query parameters when it has some,
 /// naming them (names only: a value may be a token).
-async fn refuse_query(req: Request, next: Next) -> Response {
+pub(crate) async fn refuse_query(req: Request, next: Next) -> Response {
     let names: Vec<&str> = req
         .uri()
         .query()

@@ -2,8 +2,8 @@
 //! metrics.
 use super::error::ApiError;
 use super::extract::JsonResponse;
-use crate::app::AppState;
 use crate::service::ServiceError;
+use crate::state::AppState;
 use axum::extract::State;
 use axum::http::header;
 use axum::response::IntoResponse;
@@ -19,7 +19,7 @@ pub async fn readyz(State(state): State<AppState>) -> Result<JsonResponse, ApiEr
     match state.service.store.readiness().await {
         Ok(()) => Ok(JsonResponse::ok(&serde_json::json!({"status": "ready"}))),
         Err(e) => {
-            tracing::warn!(error = %crate::service::error::chain(&e), "readiness check: the database cannot take writes now");
+            tracing::warn!(error = %crate::error_chain::chain(&e), "readiness check: the database cannot take writes now");
             let kind = e
                 .unavailable_kind()
                 .unwrap_or(crate::store::Unavailable::Storage);

@@ -2,7 +2,7 @@
 use super::Admin;
 use super::error::ApiError;
 use super::extract::{JsonResponse, Query};
-use crate::app::AppState;
+use crate::state::AppState;
 use axum::extract::State;
 use serde::Deserialize;
 

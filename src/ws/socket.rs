@@ -2,14 +2,14 @@
 //! session that reads a frame, answers it inline through [`Session`], pings a silent
 //! client, closes on shutdown, and records the session when it ends. Close codes are
 //! listed in the [module header](super).
-use super::session::{Outcome, Session};
-use crate::app::AppState;
+use super::machine::{Outcome, Session};
 use crate::config::Origin;
 use crate::problem::Problem;
 use crate::service::ServiceError;
 use crate::service::auth::Presented;
 use crate::service::calibrations::PreparedCalibration;
 use crate::service::sessions::Slot;
+use crate::state::AppState;
 use axum::extract::ws::{
     CloseFrame, Message, WebSocket, WebSocketUpgrade, close_code,
     rejection::WebSocketUpgradeRejection,
@@ -395,7 +395,6 @@ fn classify_read_error(e: axum::Error) -> End {
 
 #[cfg(test)]
 mod tests {
-    use crate::config::{Config, DefaultProfiles};
     use crate::estimation::{fit_base_person, fixed_model};
     use crate::sim::{CANDIDATE_2, SimPerson};
     use crate::store::{CalibrationMode, NewCalibration};
@@ -407,16 +406,12 @@ mod tests {
 
     /// A server on a free port with one calibration; its state, stream URL and stopper.
     async fn server() -> (
-        crate::app::AppState,
+        crate::state::AppState,
         String,
         tokio::sync::oneshot::Sender<()>,
         tempfile::TempDir,
     ) {
-        let dir = tempfile::tempdir().unwrap();
-        let url = format!("sqlite://{}", dir.path().join("t.db").display());
-        let mut config = Config::new("127.0.0.1:0".parse().unwrap(), url, "adm");
-        config.default_profiles = DefaultProfiles::None;
-        let state = crate::app::AppState::open(config).await.unwrap();
+        let (state, dir) = crate::state::AppState::scratch().await;
         let store = &state.service.store;
         let rec = SimPerson::new(18.0, 3).recording("base", &CANDIDATE_2, 6, 3);
         let (bp, _) = fit_base_person(&rec).unwrap();
@@ -465,7 +460,7 @@ mod tests {
 
     /// Waits until as many sessions as `expected` are recorded, then checks their close
     /// codes (in any order: sessions ending in the same millisecond may list either way).
-    async fn assert_recorded(state: &crate::app::AppState, expected: &[u16]) {
+    async fn assert_recorded(state: &crate::state::AppState, expected: &[u16]) {
         let mut expected: Vec<Option<u16>> = expected.iter().map(|c| Some(*c)).collect();
         expected.sort();
         for _ in 0..100 {
