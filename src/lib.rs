@@ -6,19 +6,22 @@
 //! - [`estimation`]: the method, pure (no I/O, no async, no logging);
 //! - [`sim`]: a simulated glove and hand that stand in for hardware;
 //! - [`eval`]: the thesis's chapter 4 experiment, every method scored on held-out people;
-//! - [`store`]: SQLite persistence of base persons, calibrations and sessions;
+//! - [`store`]: persistence of base persons, calibrations and sessions, in SQLite or
+//!   PostgreSQL;
 //! - [`service`]: the domain rules of the server (input checks, calibration, sessions,
 //!   tokens), below both transports;
 //! - [`http`]: REST routes, extractors and their problem+json errors;
 //! - [`ws`]: the streaming protocol, the per-session state machine and the socket loop;
-//! - [`app`]: the router assembled from both, state passed once, and the server builder
+//! - [`state`]: what every route and session shares, passed once;
+//! - [`app`]: the router assembled from both transports and the server builder
 //!   (listener + shutdown);
 //! - [`cli`]: the commands of the `handfit` binary; [`client`], the tools' client side
 //!   (feature `tools`);
 //! - [`admin`]: the web admin panel and the discovery routes (`/`, `/docs`,
 //!   `/openapi.yaml`), all static.
 //!
-//! Beside them: [`problem`] (the error codes every transport speaks), [`config`],
+//! Beside them: [`problem`] (the error codes every transport speaks), [`error_chain`]
+//! (an error with its causes, for logs), [`config`],
 //! [`metrics`], [`clock`].
 
 pub mod admin;
@@ -28,6 +31,7 @@ pub mod cli;
 pub mod client;
 pub mod clock;
 pub mod config;
+pub mod error_chain;
 pub mod estimation;
 pub mod eval;
 pub mod http;
@@ -35,5 +39,6 @@ pub mod metrics;
 pub mod problem;
 pub mod service;
 pub mod sim;
+pub mod state;
 pub mod store;
 pub mod ws;

@@ -59,13 +59,10 @@ pub fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            let mut msg = format!("error: {e}");
-            let mut source = e.source();
-            while let Some(s) = source {
-                msg.push_str(&format!("\n  caused by: {s}"));
-                source = s.source();
-            }
-            eprintln!("{msg}");
+            eprintln!(
+                "error: {}",
+                crate::error_chain::chain_with(e.as_ref(), "\n  caused by: ")
+            );
             ExitCode::FAILURE
         }
     }

@@ -1,5 +1,6 @@
 //! The one error type of the service layer, and its one mapping to what a client sees
 //! ([`Problem`]): REST and WebSocket both go through [`ServiceError::problem`].
+use crate::error_chain::chain;
 use crate::estimation::EstimationError;
 use crate::problem::{Problem, ProblemCode, echo};
 use crate::store::StoreError;
@@ -162,18 +163,6 @@ impl ServiceError {
             }
         }
     }
-}
-
-/// An error and its causes, `: `-separated, for the log.
-pub fn chain(err: &(dyn std::error::Error + 'static)) -> String {
-    let mut out = err.to_string();
-    let mut source = err.source();
-    while let Some(s) = source {
-        out.push_str(": ");
-        out.push_str(&s.to_string());
-        source = s.source();
-    }
-    out
 }
 
 #[cfg(test)]

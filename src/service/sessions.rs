@@ -306,7 +306,7 @@ async fn write_records(
                 }
                 Err(e) => {
                     tries += 1;
-                    tracing::warn!(session = %rec.id, error = %super::error::chain(&e), "could not record the session; trying again");
+                    tracing::warn!(session = %rec.id, error = %crate::error_chain::chain(&e), "could not record the session; trying again");
                     if stop.is_cancelled() && tries >= TRIES_WHEN_STOPPING {
                         counts.unwritten_at_stop.fetch_add(1, Ordering::Relaxed);
                         tracing::error!(session = %rec.id, "session record given up: the server is stopping");
