@@ -2,8 +2,8 @@
 //! normalization, estimation). Every frame gets exactly one answer that parses as a
 //! server frame, and an estimate holds finite numbers only.
 #![no_main]
+use handfit::ws::machine::{Outcome, Session};
 use handfit::ws::protocol::{ServerFrame, parse_client};
-use handfit::ws::session::{Outcome, Session};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
@@ -13,7 +13,7 @@ fuzz_target!(|data: &[u8]| {
     };
     let _ = parse_client(text);
     let app = handfit_fuzz::app();
-    let mut session = Session::new(app.calibration.clone(), Default::default());
+    let mut session = Session::new(app.calibration.clone());
     // Each line one frame, so a corpus entry can be a short session.
     for frame in text.split('\n') {
         let outcome = session.on_text(frame);

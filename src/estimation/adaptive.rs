@@ -32,7 +32,7 @@
 //! zero (`1 - Σ w² ≈ 0`) leave no between-person spread: `T = 1`.
 use super::correlation::Linear;
 use super::numeric::{HAND_SIZE_BAND, SENSOR_BAND, in_band};
-use super::user_model::{BaseWeight, MIN_HAND_SIZE_GAP_CM};
+use super::user_model::{BaseWeight, check_bases, common_motions, mean_fist};
 use super::{
     BasePerson, Covariance, Cubic, EstimationError, FINGERS, FingerCubics, HandSizeCurve,
     HandSizeForm, HandSizeModel, HandSizePoint, MotionProfile, N_POINTS, Normalization,
@@ -153,67 +153,6 @@ pub fn adaptive_model(input: &AdaptiveInput) -> Result<UserModel, EstimationErro
             bandwidth_cm: bandwidth.is_finite().then_some(bandwidth),
         }),
     })
-}
-
-/// At least two valid base persons of distinct hand sizes with motions in common.
-fn check_bases(bases: &[BasePerson]) -> Result<(), EstimationError> {
-    if bases.len() < 2 {
-        return Err(EstimationError::InsufficientBasePersons {
-            got: bases.len(),
-            need: 2,
-        });
-    }
-    for b in bases {
-        b.validate()?;
-    }
-    let mut sizes: Vec<(f64, &str)> = bases
-        .iter()
-        .map(|b| (b.hand_size_cm, b.name.as_str()))
-        .collect();
-    sizes.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for w in sizes.windows(2) {
-        if w[1].0 - w[0].0 < MIN_HAND_SIZE_GAP_CM {
-            return Err(EstimationError::EqualHandSizes {
-                a: w[1].1.to_string(),
-                b: w[0].1.to_string(),
-                hand_size_cm: w[1].0,
-            });
-        }
-    }
-    if common_motions(bases).is_empty() {
-        return Err(EstimationError::MotionMismatch {
-            detail: "the base persons have no motion in common".into(),
-        });
-    }
-    Ok(())
-}
-
-fn common_motions(bases: &[BasePerson]) -> Vec<&String> {
-    bases[0]
-        .motions
-        .keys()
-        .filter(|name| bases.iter().all(|b| b.motions.contains_key(*name)))
-        .collect()
-}
-
-fn mean_fist(fist: &[Sensors]) -> Result<Sensors, EstimationError> {
-    if fist.is_empty() {
-        return Err(EstimationError::TooFewSamples {
-            what: "fist frames".into(),
-            got: 0,
-            need: 1,
-        });
-    }
-    for (k, s) in fist.iter().enumerate() {
-        for i in 0..FINGERS {
-            in_band(
-                || format!("fist frame {k} sensor {}", i + 1),
-                s[i],
-                SENSOR_BAND,
-            )?;
-        }
-    }
-    Ok(fist.iter().sum::<Sensors>() / fist.len() as f64)
 }
 
 /// The normalized 0-degree calibration pose (the mean of the samples taken there).

@@ -23,11 +23,11 @@
 //!   `extrapolated` is set whenever the estimate is outside the range
 //!   ([`user_model`]). Estimated hand sizes outside [10, 30] cm are refused.
 //! - **Motion sets** of base persons: the motions common to all; none is
-//!   `MotionMismatch` ([`user_model`]); Box's M tests the shared ones ([`box_m`]).
+//!   `MotionMismatch` ([`user_model`]); Box's M tests the shared ones ([`mod@box_m`]).
 //! - **(Near-)singular covariances**: eigenvalues floored at
 //!   `1e-3 · trace / 5 + 1e-4` by adding a multiple of `I`, at fitting time (stored) and
 //!   again when a model is prepared ([`profile::regularize_covariance`], [`estimator`]).
-//!   Box's M needs at least 6 trials per group ([`box_m`]).
+//!   Box's M needs at least 6 trials per group ([`mod@box_m`]).
 //! - **Cubic outside its fitted range**: the input is clamped to the stored range
 //!   ([`cubic`]); interpolated ranges that come out empty fall back to the union of
 //!   the two bases' ranges ([`user_model`]).
@@ -54,7 +54,7 @@
 //!   with their objects as reference dimensions ([`object_shape`], [`recording`]).
 //! - **Adaptive mode** (METHOD.md section 10): bandwidth by leave-one-out, temperature
 //!   from the base persons' spread ([`adaptive`]); client times, gaps and batches of a
-//!   stream ([`session`]).
+//!   stream ([`estimator_state`]).
 
 pub mod adaptive;
 pub mod box_m;
@@ -62,6 +62,7 @@ pub mod correlation;
 pub mod cubic;
 pub mod error;
 pub mod estimator;
+pub mod estimator_state;
 pub mod fit;
 pub mod hand_size;
 pub mod normalization;
@@ -69,7 +70,6 @@ pub mod numeric;
 pub mod object_shape;
 pub mod profile;
 pub mod recording;
-pub mod session;
 pub mod user_model;
 pub mod wire;
 
@@ -79,6 +79,7 @@ pub use correlation::{CorrelationModel, Linear};
 pub use cubic::Cubic;
 pub use error::EstimationError;
 pub use estimator::{Estimate, EstimatorKind, Model, ObjectLines};
+pub use estimator_state::{EstimatorConfig, EstimatorState, OneEuro, Smoothing};
 pub use fit::fit_base_person;
 pub use hand_size::{HandSizeCurve, HandSizeForm, HandSizeModel, HandSizePoint};
 pub use normalization::Normalization;
@@ -87,7 +88,6 @@ pub use profile::{
     BasePerson, FingerCubics, FitDiagnostics, MotionDiagnostics, MotionProfile, PointStats,
 };
 pub use recording::{Frame, GraspRecording, Recording, Trial};
-pub use session::{EstimatorConfig, EstimatorState, OneEuro, Smoothing};
 pub use user_model::{
     BaseWeight, UserModel, estimate_hand_size, fixed_model, interpolate_model, personalized_model,
 };

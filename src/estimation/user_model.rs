@@ -105,38 +105,10 @@ pub fn personalized_model(
 /// The user model at hand size `h_u` (eqs 3.5-3.9, 3.17), with the rules of this
 /// module's header.
 pub fn interpolate_model(bases: &[BasePerson], h_u: f64) -> Result<UserModel, EstimationError> {
-    if bases.len() < 2 {
-        return Err(EstimationError::InsufficientBasePersons {
-            got: bases.len(),
-            need: 2,
-        });
-    }
+    check_bases(bases)?;
     in_band(|| "user hand size (cm)".into(), h_u, HAND_SIZE_BAND)?;
-    for b in bases {
-        b.validate()?;
-    }
-    let common: Vec<&String> = bases[0]
-        .motions
-        .keys()
-        .filter(|name| bases.iter().all(|b| b.motions.contains_key(*name)))
-        .collect();
-    if common.is_empty() {
-        return Err(EstimationError::MotionMismatch {
-            detail: "the base persons have no motion in common".into(),
-        });
-    }
     let mut order: Vec<usize> = (0..bases.len()).collect();
     order.sort_by(|&x, &y| bases[x].hand_size_cm.total_cmp(&bases[y].hand_size_cm));
-    for w in order.windows(2) {
-        let (lo, hi) = (&bases[w[0]], &bases[w[1]]);
-        if hi.hand_size_cm - lo.hand_size_cm < MIN_HAND_SIZE_GAP_CM {
-            return Err(EstimationError::EqualHandSizes {
-                a: hi.name.clone(),
-                b: lo.name.clone(),
-                hand_size_cm: hi.hand_size_cm,
-            });
-        }
-    }
     let last = order.len() - 1;
     let h_min = bases[order[0]].hand_size_cm;
     let h_max = bases[order[last]].hand_size_cm;
@@ -160,7 +132,7 @@ pub fn interpolate_model(bases: &[BasePerson], h_u: f64) -> Result<UserModel, Es
     let w_a = (h_eff - h_b) / (h_a - h_b);
     let w_b = (h_a - h_eff) / (h_a - h_b);
     let mut motions = BTreeMap::new();
-    for name in common {
+    for name in common_motions(bases) {
         let (ma, mb) = (&a.motions[name], &b.motions[name]);
         let fingers: [[Cubic; 2]; FINGERS] = std::array::from_fn(|i| {
             std::array::from_fn(|j| {
@@ -270,6 +242,61 @@ pub fn fixed_model(
 
 /// eq 3.1 on the mean of the fist frames; the result must be a believable hand size.
 pub fn estimate_hand_size(m: &HandSizeModel, fist: &[Sensors]) -> Result<f64, EstimationError> {
+    m.validate()?;
+    let mean = mean_fist(fist)?;
+    let h = m.predict(mean.sum());
+    in_band(
+        || "hand size estimated from the fist (cm)".into(),
+        h,
+        HAND_SIZE_BAND,
+    )?;
+    Ok(h)
+}
+
+/// At least two valid base persons of distinct hand sizes with motions in common.
+pub(crate) fn check_bases(bases: &[BasePerson]) -> Result<(), EstimationError> {
+    if bases.len() < 2 {
+        return Err(EstimationError::InsufficientBasePersons {
+            got: bases.len(),
+            need: 2,
+        });
+    }
+    for b in bases {
+        b.validate()?;
+    }
+    let mut sizes: Vec<(f64, &str)> = bases
+        .iter()
+        .map(|b| (b.hand_size_cm, b.name.as_str()))
+        .collect();
+    sizes.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for w in sizes.windows(2) {
+        if w[1].0 - w[0].0 < MIN_HAND_SIZE_GAP_CM {
+            return Err(EstimationError::EqualHandSizes {
+                a: w[1].1.to_string(),
+                b: w[0].1.to_string(),
+                hand_size_cm: w[1].0,
+            });
+        }
+    }
+    if common_motions(bases).is_empty() {
+        return Err(EstimationError::MotionMismatch {
+            detail: "the base persons have no motion in common".into(),
+        });
+    }
+    Ok(())
+}
+
+/// The motions every base person has, in the first one's order.
+pub(crate) fn common_motions(bases: &[BasePerson]) -> Vec<&String> {
+    bases[0]
+        .motions
+        .keys()
+        .filter(|name| bases.iter().all(|b| b.motions.contains_key(*name)))
+        .collect()
+}
+
+/// The mean of the fist frames, each sensor in its band.
+pub(crate) fn mean_fist(fist: &[Sensors]) -> Result<Sensors, EstimationError> {
     if fist.is_empty() {
         return Err(EstimationError::TooFewSamples {
             what: "fist frames".into(),
@@ -277,7 +304,6 @@ pub fn estimate_hand_size(m: &HandSizeModel, fist: &[Sensors]) -> Result<f64, Es
             need: 1,
         });
     }
-    m.validate()?;
     for (k, s) in fist.iter().enumerate() {
         for i in 0..FINGERS {
             in_band(
@@ -287,12 +313,5 @@ pub fn estimate_hand_size(m: &HandSizeModel, fist: &[Sensors]) -> Result<f64, Es
             )?;
         }
     }
-    let mean = fist.iter().sum::<Sensors>() / fist.len() as f64;
-    let h = m.predict(mean.sum());
-    in_band(
-        || "hand size estimated from the fist (cm)".into(),
-        h,
-        HAND_SIZE_BAND,
-    )?;
-    Ok(h)
+    Ok(fist.iter().sum::<Sensors>() / fist.len() as f64)
 }

@@ -4,7 +4,7 @@
 //!
 //! Layout: [`population`] says who takes part, [`method`] names the methods and
 //! calibrates each for a user, [`scoring`] measures errors, [`report`] holds the
-//! results, [`replicate`] repeats the experiment over independent populations.
+//! results, [`mod@replicate`] repeats the experiment over independent populations.
 //!
 //! Decisions made here:
 //! - The hand-size model (eq 3.1) is fitted on one point per base person: its mean fist

@@ -1,6 +1,7 @@
 //! The streaming protocol over WebSocket: typed messages ([`protocol`]), the
-//! per-session state machine with no socket in it ([`session`]) and the socket loop that
-//! drives it ([`socket`]), plus [`Sessions`], the registry of live sessions.
+//! per-session state machine with no socket in it ([`machine`]) and the socket loop that
+//! drives it ([`socket`]). The registry of live sessions is the service layer's
+//! ([`crate::service::sessions::Sessions`]).
 //!
 //! `GET /v1/calibrations/{id}/stream` upgrades to a WebSocket after these checks, in
 //! this order, each refused with problem+json before any upgrade: the query holds
@@ -10,8 +11,8 @@
 //! (401/403); the `Origin` header, when present, must be the server's own (the origin
 //! of the `Host` the request names: a page the server served) or one of
 //! `--allowed-origins` (403; compared after normalizing case and default ports; a
-//! request without `Origin` is not from a browser and is allowed); the calibration must exist (404); fewer than
-//! `--max-sessions` sessions may be live (503 `too_many_sessions`, also while the
+//! request without `Origin` is not from a browser and is allowed); the calibration
+//! must exist (404); fewer than `--max-sessions` sessions may be live (503 `too_many_sessions`, also while the
 //! server shuts down); the request must be a WebSocket upgrade (400).
 //!
 //! Close codes a session ends with (recorded in `GET /v1/sessions`; this table and the
@@ -34,15 +35,15 @@
 //! read, its answers queue in the session up to `--ws-send-queue` and then it is closed
 //! with 1008.
 
+pub mod machine;
 pub mod protocol;
-pub mod session;
 pub mod socket;
 
 /// The streaming route, in axum's path syntax.
 pub const STREAM_PATH: &str = "/v1/calibrations/{id}/stream";
 
 /// The streaming routes, merged into the server's router by [`crate::app`].
-pub fn routes() -> axum::Router<crate::app::AppState> {
+pub fn routes() -> axum::Router<crate::state::AppState> {
     axum::Router::new().route(STREAM_PATH, axum::routing::get(socket::upgrade))
 }
 
