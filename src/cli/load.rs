@@ -269,6 +269,153 @@ fn close_text(f: &Option<tokio_tungstenite::tungstenite::protocol::CloseFrame>) 
     }
 }
 
+/// What one event of a session's loop led to.
+enum Step {
+    /// Go on.
+    Continue,
+    /// The session is over: every frame sent and answered, or the drain ran out.
+    Done,
+    /// The session dropped, for this reason.
+    Dropped(String),
+}
+
+/// One session's bookkeeping, apart from its socket and timers, so that each event
+/// of [`drive`]'s loop is a method of its own.
+struct Driver<'p> {
+    plan: &'p Plan,
+    index: usize,
+    st: SessionStats,
+    /// The next seq expected back on this session; every frame from it up to `sent` is
+    /// in flight (answers come in order).
+    expected: u64,
+    sending: bool,
+    /// The last answer (or the session's opening), for the stall check and the gap.
+    last_answer: Instant,
+    /// The drop whose new session has not answered yet, and the last answer before it.
+    waiting: Option<(usize, Instant)>,
+    buf: Vec<u8>,
+}
+
+impl Driver<'_> {
+    fn all_answered(&self) -> bool {
+        self.expected >= self.st.sent
+    }
+
+    /// A tick of the send schedule: at the end, stop sending and start the drain; with
+    /// `--reconnect`, drop a session that stopped answering; otherwise send a frame.
+    async fn on_tick(
+        &mut self,
+        at: Instant,
+        end: Instant,
+        ws: &mut ClientStream,
+        drain: std::pin::Pin<&mut tokio::time::Sleep>,
+    ) -> Step {
+        if at >= end {
+            self.sending = false;
+            drain.reset(Instant::now() + DRAIN);
+            return if self.all_answered() {
+                Step::Done
+            } else {
+                Step::Continue
+            };
+        }
+        if self.plan.reconnect && !self.all_answered() && self.last_answer.elapsed() > STALL {
+            return Step::Dropped(format!("no answer for {} s", STALL.as_secs()));
+        }
+        let frames = &self.plan.frames;
+        let s = frames[(self.index + self.st.sent as usize) % frames.len()];
+        let t = self.plan.origin.elapsed().as_micros() as u64;
+        protocol::write_client_frame(&mut self.buf, self.st.sent, &s.into(), Some(t));
+        let text =
+            String::from_utf8(std::mem::take(&mut self.buf)).expect("serde_json writes UTF-8");
+        // A frame whose send failed may or may not have left: it counts as sent, so in
+        // flight.
+        self.st.sent += 1;
+        match ws.send(Message::text(text)).await {
+            Ok(()) => Step::Continue,
+            Err(e) => Step::Dropped(format!("send failed: {e}")),
+        }
+    }
+
+    /// What the socket gave.
+    fn on_message(
+        &mut self,
+        m: Option<Result<Message, tokio_tungstenite::tungstenite::Error>>,
+    ) -> Step {
+        match m {
+            Some(Ok(Message::Text(text))) => {
+                self.on_answer(text.as_str());
+                if !self.sending && self.all_answered() {
+                    Step::Done
+                } else {
+                    Step::Continue
+                }
+            }
+            Some(Ok(Message::Close(f))) => Step::Dropped(close_text(&f)),
+            Some(Ok(_)) => Step::Continue,
+            Some(Err(e)) => Step::Dropped(format!("read failed: {e}")),
+            None => Step::Dropped("connection ended".into()),
+        }
+    }
+
+    /// An answer: its latency, and whether its seq is the one expected.
+    fn on_answer(&mut self, text: &str) {
+        let now = Instant::now();
+        let now_us = (now - self.plan.origin).as_micros() as u64;
+        self.last_answer = now;
+        let st = &mut self.st;
+        if let Some((i, before)) = self.waiting.take() {
+            st.interruptions[i].gap_ms = Some(ms(now - before));
+        }
+        match serde_json::from_str::<Answer>(text) {
+            Ok(a) if a.kind.is_none() => {
+                let seq = a.seq.unwrap_or(u64::MAX);
+                if seq == self.expected {
+                    self.expected += 1;
+                } else if seq > self.expected && seq < st.sent {
+                    st.skipped += seq - self.expected;
+                    self.expected = seq + 1;
+                } else {
+                    st.reordered += 1;
+                }
+                st.answered += 1;
+                if let Some(t) = a.t {
+                    st.latencies_us
+                        .push(now_us.saturating_sub(t).min(u32::MAX as u64) as u32);
+                }
+            }
+            Ok(a) => {
+                st.failed += 1;
+                st.answered += 1;
+                if st.broken.is_none() {
+                    st.broken = Some(format!("error frame: {}", a.detail.unwrap_or_default()));
+                }
+                self.expected = a.seq.map_or(self.expected, |s| s + 1);
+            }
+            Err(e) => {
+                st.failed += 1;
+                st.broken = Some(format!("unreadable answer: {e}"));
+            }
+        }
+    }
+
+    /// The drain after the last frame ran out with answers still missing.
+    fn on_drain(&mut self) -> Step {
+        self.st.broken.get_or_insert_with(|| {
+            format!("answers missing {} s after the last frame", DRAIN.as_secs())
+        });
+        Step::Done
+    }
+}
+
+/// A send schedule at `period` from `at`; a late client sends the frames it owes, so
+/// the rate stays the one asked for.
+fn schedule(at: Instant, period: Duration) -> tokio::time::Interval {
+    let mut tick = tokio::time::interval_at(at, period);
+    tick.set_missed_tick_behavior(MissedTickBehavior::Burst);
+    tick
+}
+
 /// One session: sends at the plan's rate until its time is up, reads the answers, and
 /// with `--reconnect` opens a new session when this one drops.
 async fn drive(
@@ -278,137 +425,51 @@ async fn drive(
     start: Instant,
 ) -> SessionStats {
     let period = plan.period;
-    let mut st = SessionStats {
-        latencies_us: Vec::with_capacity(
-            (plan.duration.as_secs_f64() / period.as_secs_f64()) as usize + 8,
-        ),
-        ..SessionStats::default()
+    let mut d = Driver {
+        plan: &plan,
+        index,
+        st: SessionStats {
+            latencies_us: Vec::with_capacity(
+                (plan.duration.as_secs_f64() / period.as_secs_f64()) as usize + 8,
+            ),
+            ..SessionStats::default()
+        },
+        expected: 0,
+        sending: true,
+        last_answer: start,
+        waiting: None,
+        buf: Vec::with_capacity(128),
     };
-    let mut tick = tokio::time::interval_at(start, period);
-    // A late client sends the frames it owes: the rate stays the one asked for.
-    tick.set_missed_tick_behavior(MissedTickBehavior::Burst);
+    let mut tick = schedule(start, period);
     let end = start + plan.duration;
-    // The next seq expected back on this session; every frame from it up to `sent` is
-    // in flight (answers come in order).
-    let mut expected: u64 = 0;
-    let mut sending = true;
-    // The last answer (or the session's opening), for the stall check and the gap.
-    let mut last_answer = start;
-    // The drop whose new session has not answered yet, and the last answer before it.
-    let mut waiting: Option<(usize, Instant)> = None;
-    let mut buf = Vec::with_capacity(128);
     let drain = tokio::time::sleep(Duration::from_secs(3600));
     tokio::pin!(drain);
     loop {
-        let dropped: Option<String> = tokio::select! {
-            at = tick.tick(), if sending => {
-                if at >= end {
-                    sending = false;
-                    drain.as_mut().reset(Instant::now() + DRAIN);
-                    if expected >= st.sent { break; }
-                    None
-                } else if plan.reconnect && expected < st.sent && last_answer.elapsed() > STALL {
-                    Some(format!("no answer for {} s", STALL.as_secs()))
-                } else {
-                    let s = plan.frames[(index + st.sent as usize) % plan.frames.len()];
-                    let t = plan.origin.elapsed().as_micros() as u64;
-                    protocol::write_client_frame(&mut buf, st.sent, &s.into(), Some(t));
-                    let text = String::from_utf8(std::mem::take(&mut buf)).expect("serde_json writes UTF-8");
-                    // A frame whose send failed may or may not have left: it counts as
-                    // sent, so in flight.
-                    st.sent += 1;
-                    ws.send(Message::text(text)).await.err().map(|e| format!("send failed: {e}"))
-                }
-            }
-            m = ws.next() => match m {
-                Some(Ok(Message::Text(text))) => {
-                    let now = Instant::now();
-                    let now_us = (now - plan.origin).as_micros() as u64;
-                    last_answer = now;
-                    if let Some((i, before)) = waiting.take() {
-                        st.interruptions[i].gap_ms = Some(ms(now - before));
-                    }
-                    match serde_json::from_str::<Answer>(text.as_str()) {
-                        Ok(a) if a.kind.is_none() => {
-                            let seq = a.seq.unwrap_or(u64::MAX);
-                            if seq == expected {
-                                expected += 1;
-                            } else if seq > expected && seq < st.sent {
-                                st.skipped += seq - expected;
-                                expected = seq + 1;
-                            } else {
-                                st.reordered += 1;
-                            }
-                            st.answered += 1;
-                            if let Some(t) = a.t {
-                                st.latencies_us.push(now_us.saturating_sub(t).min(u32::MAX as u64) as u32);
-                            }
-                        }
-                        Ok(a) => {
-                            st.failed += 1;
-                            st.answered += 1;
-                            if st.broken.is_none() {
-                                st.broken = Some(format!("error frame: {}", a.detail.unwrap_or_default()));
-                            }
-                            expected = a.seq.map_or(expected, |s| s + 1);
-                        }
-                        Err(e) => {
-                            st.failed += 1;
-                            st.broken = Some(format!("unreadable answer: {e}"));
-                        }
-                    }
-                    if !sending && expected >= st.sent { break; }
-                    None
-                }
-                Some(Ok(Message::Close(f))) => Some(close_text(&f)),
-                Some(Ok(_)) => None,
-                Some(Err(e)) => Some(format!("read failed: {e}")),
-                None => Some("connection ended".into()),
-            },
-            _ = &mut drain, if !sending => {
-                st.broken.get_or_insert_with(|| format!("answers missing {} s after the last frame", DRAIN.as_secs()));
-                break;
-            }
+        let step = tokio::select! {
+            at = tick.tick(), if d.sending => d.on_tick(at, end, &mut ws, drain.as_mut()).await,
+            m = ws.next() => d.on_message(m),
+            _ = &mut drain, if !d.sending => d.on_drain(),
         };
-        let Some(cause) = dropped else { continue };
+        let cause = match step {
+            Step::Continue => continue,
+            Step::Done => break,
+            Step::Dropped(cause) => cause,
+        };
         if !plan.reconnect {
-            st.broken = Some(cause);
+            d.st.broken = Some(cause);
             break;
         }
-        let mut event = Interruption::new(index, cause, plan.origin, expected, st.sent);
-        st.lost_in_flight += event.lost_in_flight;
-        if !sending {
-            // The last frame was sent: only its answers were lost, nothing to go on with.
-            st.interruptions.push(event);
-            break;
-        }
-        let dropped_at = Instant::now();
-        // Until the end of the run, and a little past it for a drop just before.
-        let deadline = end.max(dropped_at + Duration::from_secs(5));
-        match reconnect::reopen(&plan.endpoint, &plan.calibration, deadline).await {
-            Ok((new, attempts)) => {
-                let now = Instant::now();
-                event.attempts = attempts;
-                event.reopen_ms = Some(ms(now - dropped_at));
-                event.not_sent = due_between(start, period, dropped_at, now.min(end));
+        match reopen_after(&mut d, cause, start, end).await {
+            Some((new, at)) => {
                 ws = new;
-                expected = st.sent;
-                waiting = Some((st.interruptions.len(), last_answer));
-                last_answer = now;
-                st.interruptions.push(event);
-                // Go on from the next frame, on a fresh schedule: the frames due while no
-                // session was open are not owed.
-                tick = tokio::time::interval_at(now, period);
-                tick.set_missed_tick_behavior(MissedTickBehavior::Burst);
+                // Go on from the next frame, on a fresh schedule: the frames due while
+                // no session was open are not owed.
+                tick = schedule(at, period);
             }
-            Err(e) => {
-                event.failed = Some(e.to_string());
-                st.broken = Some(format!("not reopened after a drop: {e}"));
-                st.interruptions.push(event);
-                break;
-            }
+            None => break,
         }
     }
+    let mut st = d.st;
     // Frames never answered are failures, whatever the cause, but for those lost in
     // flight at a drop (reported as such).
     st.failed += st
@@ -420,6 +481,47 @@ async fn drive(
     )
     .await;
     st
+}
+
+/// With `--reconnect`, after a drop for `cause`: records the interruption and opens a
+/// new session on the same calibration, answering it and when it opened; `None` when
+/// the session cannot go on (the last frame was already sent, or it did not reopen).
+async fn reopen_after(
+    d: &mut Driver<'_>,
+    cause: String,
+    start: Instant,
+    end: Instant,
+) -> Option<(ClientStream, Instant)> {
+    let plan = d.plan;
+    let mut event = Interruption::new(d.index, cause, plan.origin, d.expected, d.st.sent);
+    d.st.lost_in_flight += event.lost_in_flight;
+    if !d.sending {
+        // The last frame was sent: only its answers were lost, nothing to go on with.
+        d.st.interruptions.push(event);
+        return None;
+    }
+    let dropped_at = Instant::now();
+    // Until the end of the run, and a little past it for a drop just before.
+    let deadline = end.max(dropped_at + Duration::from_secs(5));
+    match reconnect::reopen(&plan.endpoint, &plan.calibration, deadline).await {
+        Ok((new, attempts)) => {
+            let now = Instant::now();
+            event.attempts = attempts;
+            event.reopen_ms = Some(ms(now - dropped_at));
+            event.not_sent = due_between(start, plan.period, dropped_at, now.min(end));
+            d.expected = d.st.sent;
+            d.waiting = Some((d.st.interruptions.len(), d.last_answer));
+            d.last_answer = now;
+            d.st.interruptions.push(event);
+            Some((new, now))
+        }
+        Err(e) => {
+            event.failed = Some(e.to_string());
+            d.st.broken = Some(format!("not reopened after a drop: {e}"));
+            d.st.interruptions.push(event);
+            None
+        }
+    }
 }
 
 fn ms(d: Duration) -> f64 {

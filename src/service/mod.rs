@@ -50,11 +50,6 @@ impl Service {
             metrics,
         }
     }
-
-    /// Calibrations currently prepared in memory.
-    pub fn prepared_count(&self) -> usize {
-        self.models.len()
-    }
 }
 
 /// Refuses to go on with a value that holds a number that is not finite: serde writes

@@ -169,12 +169,6 @@ impl SimPerson {
         &self.individual
     }
 
-    /// Fraction of each joint's angle that bends this person's sensor, `[finger][j]`,
-    /// during the calibration poses.
-    pub fn sensor_coverage(&self) -> [[f64; 3]; 5] {
-        self.glove.coverage
-    }
-
     /// The glove as this person wears it.
     pub fn glove(&self) -> &BendGlove {
         &self.glove
