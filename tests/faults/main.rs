@@ -1,7 +1,7 @@
 //! The fault suite: the real `handfit` binary under the faults it must survive, each
 //! case bounded in time. It mounts file systems, holds locks, kills processes and
 //! starts PostgreSQL, and waits out deadlines, so it runs as root, deliberately, and is
-//! not part of `cargo test`: `cargo test --features fault-suite --test faults`.
+//! not part of `cargo test`: `cargo test --test faults`.
 //!
 //! - [`http`]: bodies that stall or trickle, bytes in flight past the budget, WebSocket
 //!   upgrades that stall, and back-to-back reconnects against a small session limit.
@@ -9,10 +9,8 @@
 //!   database file removed, SIGKILL during concurrent writes, PostgreSQL killed and cut
 //!   off.
 #[allow(dead_code)]
-#[path = "../it/common.rs"]
+#[path = "../it/common/mod.rs"]
 mod common;
-#[path = "../it/pg.rs"]
-mod pg;
 
 mod http;
 mod store;

@@ -9,8 +9,8 @@
 //!
 //! The tests take turns (timings are asserted), and each is bounded in time.
 
+use crate::common::pg;
 use crate::common::{TestServer, expect_problem, formula_fist, formula_profile};
-use crate::pg;
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};

@@ -102,30 +102,22 @@ async fn restart_keeps_base_persons_and_calibrations() {
     assert_eq!(list["base_persons"].as_array().unwrap().len(), 3);
 }
 
-#[tokio::test]
-async fn sigkill_during_writes_loses_no_acknowledged_write() {
-    let Some(mut server) = TestServer::start_local_only(
-        "kills the server with SIGKILL and reads its database file",
-        &["--no-default-profiles"],
-        &[],
-    ) else {
-        return;
-    };
-    let a = post_profile(&server, "kill-a", 12.0).await.unwrap();
-    assert_eq!(a.status(), 201);
-    let a: Value = a.json().await.unwrap();
-    let a_id = a["id"].as_str().unwrap().to_string();
-
-    // Writers of profiles and of calibrations, until the server dies under them.
+/// Four writers (one of base persons, three of calibrations fixed on the base person
+/// `fixed`) against `server` until it is killed with SIGKILL 1.5 s in; the writes it
+/// acknowledged, as `(collection, id)`. The SIGKILL tests of both stores share it.
+pub(crate) async fn writes_acknowledged_until_sigkill(
+    server: &mut TestServer,
+    fixed: &str,
+) -> Vec<(String, String)> {
     let acked: Arc<Mutex<Vec<(String, String)>>> = Arc::default();
-    let url = server.url.clone();
-    let token = server.admin_token.clone();
     let mut writers = Vec::new();
     for w in 0..4u32 {
-        let acked = acked.clone();
-        let url = url.clone();
-        let token = token.clone();
-        let a_id = a_id.clone();
+        let (acked, url, token, fixed) = (
+            acked.clone(),
+            server.url.clone(),
+            server.admin_token.clone(),
+            fixed.to_string(),
+        );
         writers.push(tokio::spawn(async move {
             let client = reqwest::Client::builder()
                 .timeout(Duration::from_secs(5))
@@ -139,17 +131,15 @@ async fn sigkill_during_writes_loses_no_acknowledged_write() {
                         break;
                     }
                     let body = json!({ "profile": formula_profile(&format!("kill-{k}"), h) });
-                    ("base-persons", client.post(format!("{url}/v1/base-persons")).bearer_auth(&token).json(&body))
+                    let req = client.post(format!("{url}/v1/base-persons")).bearer_auth(&token);
+                    ("base-persons", req.json(&body))
                 } else {
-                    let body = json!({ "user": format!("w{w}-{k}"), "fist": formula_fist(12.0), "mode": { "fixed": a_id } });
+                    let body = json!({ "user": format!("w{w}-{k}"), "fist": formula_fist(12.0), "mode": { "fixed": fixed } });
                     ("calibrations", client.post(format!("{url}/v1/calibrations")).json(&body))
                 };
                 match req.send().await {
                     Ok(resp) if resp.status() == 201 => {
-                        let body: Value = match resp.json().await {
-                            Ok(b) => b,
-                            Err(_) => break,
-                        };
+                        let Ok(body) = resp.json::<Value>().await else { break };
                         let id = body["id"].as_str().unwrap().to_string();
                         acked.lock().unwrap().push((kind.to_string(), id));
                     }
@@ -170,6 +160,41 @@ async fn sigkill_during_writes_loses_no_acknowledged_write() {
         "only {} writes acknowledged before the kill",
         acked.len()
     );
+    acked
+}
+
+/// Restarts `server` and finds every write it acknowledged.
+pub(crate) async fn acknowledged_writes_survive_a_restart(
+    server: &mut TestServer,
+    acked: &[(String, String)],
+) {
+    server.restart();
+    for (kind, id) in acked {
+        let resp = server
+            .get(&format!("/v1/{kind}/{id}"))
+            .bearer_auth(&server.admin_token)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(resp.status(), 200, "acknowledged {kind} {id} lost");
+    }
+}
+
+#[tokio::test]
+async fn sigkill_during_writes_loses_no_acknowledged_write() {
+    let Some(mut server) = TestServer::start_local_only(
+        "kills the server with SIGKILL and reads its database file",
+        &["--no-default-profiles"],
+        &[],
+    ) else {
+        return;
+    };
+    let a = post_profile(&server, "kill-a", 12.0).await.unwrap();
+    assert_eq!(a.status(), 201);
+    let a: Value = a.json().await.unwrap();
+    let a_id = a["id"].as_str().unwrap().to_string();
+
+    let acked = writes_acknowledged_until_sigkill(&mut server, &a_id).await;
 
     // The file is sound.
     let db = format!("sqlite://{}", server.database_path().display());
@@ -181,16 +206,7 @@ async fn sigkill_during_writes_loses_no_acknowledged_write() {
     assert_eq!(check, "ok");
     pool.close().await;
 
-    // Every acknowledged write is there after a restart.
-    server.restart();
-    for (kind, id) in &acked {
-        let resp = server
-            .get(&format!("/v1/{kind}/{id}"))
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(resp.status(), 200, "acknowledged {kind} {id} lost");
-    }
+    acknowledged_writes_survive_a_restart(&mut server, &acked).await;
 }
 
 fn start_fails(database_url: &str) -> String {

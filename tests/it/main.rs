@@ -13,7 +13,6 @@ mod estimation_props;
 mod eval;
 mod full_path;
 mod openapi;
-mod pg;
 mod postgres;
 mod readme;
 mod reconnect;

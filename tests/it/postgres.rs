@@ -5,12 +5,10 @@
 //! black-box suite runs against a server on PostgreSQL through `HANDFIT_TEST_URL`:
 //! see docs/storage.md.)
 
+use crate::common::pg;
 use crate::common::{TestServer, expect_problem, formula_fist, formula_profile};
-use crate::pg;
 use reqwest::Method;
 use serde_json::{Value, json};
-use std::sync::{Arc, Mutex};
-use std::time::Duration;
 
 /// A server of our own on a fresh PostgreSQL database, with these extra flags; the URL
 /// too, for replicas. `None` when the tests have no PostgreSQL (or run against an
@@ -241,62 +239,8 @@ async fn sigkill_of_a_server_on_postgres_loses_no_acknowledged_write() {
         return;
     };
     let a = created_id(add_profile(&server, "kill-a", 12.0).await).await;
-    let acked: Arc<Mutex<Vec<(String, String)>>> = Arc::default();
-    let mut writers = Vec::new();
-    for w in 0..4u32 {
-        let (acked, url, token, a) = (
-            acked.clone(),
-            server.url.clone(),
-            server.admin_token.clone(),
-            a.clone(),
-        );
-        writers.push(tokio::spawn(async move {
-            let client = reqwest::Client::builder()
-                .timeout(Duration::from_secs(5))
-                .build()
-                .unwrap();
-            for k in 0..400u32 {
-                let (kind, req) = if w == 0 {
-                    let h = 13.0 + 0.1 * k as f64;
-                    if h > 29.5 {
-                        break;
-                    }
-                    let body = json!({ "profile": formula_profile(&format!("kill-{k}"), h) });
-                    let req = client.post(format!("{url}/v1/base-persons")).bearer_auth(&token);
-                    ("base-persons", req.json(&body))
-                } else {
-                    let body = json!({ "user": format!("w{w}-{k}"), "fist": formula_fist(12.0), "mode": { "fixed": a } });
-                    ("calibrations", client.post(format!("{url}/v1/calibrations")).json(&body))
-                };
-                match req.send().await {
-                    Ok(resp) if resp.status() == 201 => {
-                        let Ok(body) = resp.json::<Value>().await else { break };
-                        let id = body["id"].as_str().unwrap().to_string();
-                        acked.lock().unwrap().push((kind.to_string(), id));
-                    }
-                    Ok(resp) => panic!("write refused: {}", resp.status()),
-                    Err(_) => break,
-                }
-            }
-        }));
-    }
-    tokio::time::sleep(Duration::from_millis(1500)).await;
-    server.kill();
-    for w in writers {
-        w.await.unwrap();
-    }
-    let acked = acked.lock().unwrap().clone();
-    assert!(acked.len() > 20, "only {} acknowledged", acked.len());
-    server.restart();
-    for (kind, id) in &acked {
-        let resp = server
-            .get(&format!("/v1/{kind}/{id}"))
-            .bearer_auth(&server.admin_token)
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(resp.status(), 200, "acknowledged {kind} {id} lost");
-    }
+    let acked = crate::durability::writes_acknowledged_until_sigkill(&mut server, &a).await;
+    crate::durability::acknowledged_writes_survive_a_restart(&mut server, &acked).await;
 }
 
 #[tokio::test]

@@ -5,8 +5,8 @@
 //! database is refused and left untouched, and an existing SQLite database made by
 //! earlier versions opens with its migration history.
 
+use crate::common::pg;
 use crate::common::{formula_fist, formula_profile};
-use crate::pg;
 use handfit::estimation::{BasePerson, Sensors, fixed_model};
 use handfit::store::{
     CalibrationMode, NewCalibration, Retention, SessionRecord, Store, StoreError, Unavailable,
@@ -529,7 +529,7 @@ async fn an_unreachable_database_is_named_and_a_lost_one_is_unavailable() {
     let started = std::time::Instant::now();
     match Store::open(&url).await {
         Err(e) => {
-            let text = handfit::service::error::chain(&e);
+            let text = handfit::error_chain::chain(&e);
             assert!(text.contains(&format!("127.0.0.1:{port}")), "{text}");
             assert!(
                 !text.contains("secret-pw"),

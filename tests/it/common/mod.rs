@@ -10,7 +10,7 @@
 //! ```sh
 //! handfit serve --addr 127.0.0.1:18777 --database-url sqlite:///tmp/bb/x.db --admin-token T &
 //! HANDFIT_TEST_URL=http://127.0.0.1:18777 HANDFIT_TEST_ADMIN_TOKEN=T \
-//!     cargo test --test api --test ws --test full_path --test openapi --test durability
+//!     cargo test --test it
 //! ```
 //!
 //! The server may already hold data (the bundled synthetic base persons, say), but must
@@ -26,6 +26,8 @@
 //! - a test that needs its own flags, environment, restarts, kills, a fresh empty
 //!   database or the database file starts with [`TestServer::start_local_only`], which
 //!   prints `skipped (needs its own server): <reason>` and returns `None` here.
+
+pub mod pg;
 
 use std::collections::BTreeSet;
 use std::io::{BufRead, BufReader};
