@@ -2,7 +2,8 @@
 # PostgreSQL: the file sits on one volume that every replica mounts at /data. SQLite
 # takes several servers on one file when they share a kernel, so this works on one
 # Docker host only; PostgreSQL still starts (the replicas wait for it) but is unused.
-# For trying the deployment and for deploy/test-replicas.py --stand-in sqlite.
+# For trying the deployment, for tests/deploy/stack.sh and for
+# deploy/test-replicas.py --stand-in sqlite.
 #   docker-compose -p handfit -f deploy/compose.yaml -f deploy/compose.sqlite.yaml up -d
 services:
   handfit:

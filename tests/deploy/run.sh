@@ -1,17 +1,17 @@
 #!/usr/bin/env bash
 # The container checks of a clean checkout, from nothing: the base images from Debian's
 # packages (deploy/images.sh), the release binary, the handfit image with its checks
-# (deploy/test-container.sh), the balancer and images in Compose (deploy/test-stack.sh)
+# (tests/deploy/container.sh), the balancer and images in Compose (tests/deploy/stack.sh)
 # and the faults of the replicas (deploy/test-replicas.py). Prints how long each step
 # took; stops at the first that fails, with its exit code. The last line is
 # test-replicas.py's `replicas: N passed, M failed`.
 #
-# Usage: deploy/ci.sh        (as root: debootstrap and chroot make the base images)
+# Usage: tests/deploy/run.sh        (as root: debootstrap and chroot make the base images)
 # Needs: a Docker engine, docker-compose (or `docker compose`), cargo, curl, python3
 # (pip installs `websockets` when missing). CARGO_TARGET_DIR is honoured;
 # HANDFIT_IMAGES_CACHE is deploy/images.sh's cache folder.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 
 target=${CARGO_TARGET_DIR:-target}
 export HANDFIT_TEST_IMAGE=handfit:test HANDFIT_IMAGE=handfit:test
@@ -19,17 +19,17 @@ t_all=$SECONDS
 step() {
   local name=$1 t0=$SECONDS
   shift
-  echo "== deploy/ci.sh: $name"
+  echo "== tests/deploy/run.sh: $name"
   "$@"
-  echo "== deploy/ci.sh: $name took $((SECONDS - t0)) s"
+  echo "== tests/deploy/run.sh: $name took $((SECONDS - t0)) s"
 }
 
 # HANDFIT_IMAGES_REBUILD=1 rebuilds the base images even when they are up to date.
 step "base images" deploy/images.sh ${HANDFIT_IMAGES_REBUILD:+--rebuild}
 step "release binary" cargo build --release --locked --bin handfit
-step "image checks" deploy/test-container.sh "$target/release/handfit"
-step "stack checks" deploy/test-stack.sh
-echo "== deploy/ci.sh: all but the replica faults took $((SECONDS - t_all)) s"
-echo "== deploy/ci.sh: replica faults"
+step "image checks" tests/deploy/container.sh "$target/release/handfit"
+step "stack checks" tests/deploy/stack.sh
+echo "== tests/deploy/run.sh: all but the replica faults took $((SECONDS - t_all)) s"
+echo "== tests/deploy/run.sh: replica faults"
 # Last, so that its closing line is the run's; it prints its own time.
 exec deploy/test-replicas.py

@@ -8,7 +8,7 @@
 # deploy/test-replicas.py's. Prints `ok ...` or `FAIL ...` per check; the first failure
 # stops the run with a non-zero exit.
 #
-# Usage: deploy/test-stack.sh
+# Usage: tests/deploy/stack.sh
 # Needs: the images of deploy/images.sh and HANDFIT_IMAGE (default handfit:test, from
 # deploy/build-image.sh), docker-compose (or `docker compose`), curl, python3 with
 # `websockets`. Environment: HANDFIT_STACK_TEST_TIMEOUT seconds (default 600).
@@ -19,7 +19,7 @@ if [ -z "${HANDFIT_STACK_TEST_INNER:-}" ]; then
   exec timeout --kill-after=30 "${HANDFIT_STACK_TEST_TIMEOUT:-600}" "$0" "$@"
 fi
 
-repo=$(cd "$(dirname "$0")/.." && pwd)
+repo=$(cd "$(dirname "$0")/../.." && pwd)
 project=handfit-stack-$$
 recording=$repo/profiles/user-17.6.recording.json
 tmp=$(mktemp -d)
@@ -105,7 +105,7 @@ wait_up 1 30
 fist=$(python3 -c "import json; print(json.dumps(json.load(open('$recording'))['fist'][:10]))")
 cal=$(api -f -H 'Content-Type: application/json' -d "{\"user\": \"$project\", \"fist\": $fist}" \
   "$url/v1/calibrations" | json 'd["id"]')
-python3 "$repo/deploy/ws_hold.py" "ws://127.0.0.1:$HANDFIT_PORT/v1/calibrations/$cal/stream" \
+python3 "$repo/tests/deploy/ws_hold.py" "ws://127.0.0.1:$HANDFIT_PORT/v1/calibrations/$cal/stream" \
   "$recording" --frames 20 --wait 60 --expect-code 1001 >"$tmp/ws.out" 2>"$tmp/ws.err" &
 ws_pid=$!
 for _ in $(seq 100); do

@@ -3,7 +3,7 @@
 # against it. Every check prints `ok ...` or `FAIL ...`; the first failure stops the
 # run with a non-zero exit (124 when the time limit is reached).
 #
-# Usage: deploy/test-container.sh BINARY
+# Usage: tests/deploy/container.sh BINARY
 #   BINARY  a release build of handfit (target/release/handfit)
 # Environment:
 #   HANDFIT_CONTAINER_TEST_TIMEOUT  seconds for the whole run (default 1500)
@@ -21,7 +21,7 @@ fi
 
 [ $# -eq 1 ] || { sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 binary=$(realpath "$1")
-repo=$(cd "$(dirname "$0")/.." && pwd)
+repo=$(cd "$(dirname "$0")/../.." && pwd)
 image=${HANDFIT_TEST_IMAGE:-handfit:test}
 run=ct-$$-$RANDOM
 volume=handfit-$run
@@ -140,7 +140,7 @@ api -f "http://127.0.0.1:$port/v1/calibrations/$cal" >"$tmp/cal-before.json"
 ok "calibration $cal created for user $run"
 
 step "docker stop ends a live stream with close code 1001"
-python3 "$repo/deploy/ws_hold.py" "ws://127.0.0.1:$port/v1/calibrations/$cal/stream" \
+python3 "$repo/tests/deploy/ws_hold.py" "ws://127.0.0.1:$port/v1/calibrations/$cal/stream" \
   "$recording" --frames 20 --wait 60 --expect-code 1001 >"$tmp/ws.out" 2>"$tmp/ws.err" &
 ws_pid=$!
 for _ in $(seq 100); do
