@@ -3,7 +3,7 @@
 # takes several servers on one file when they share a kernel, so this works on one
 # Docker host only; PostgreSQL still starts (the replicas wait for it) but is unused.
 # For trying the deployment, for tests/deploy/stack.sh and for
-# deploy/test-replicas.py --stand-in sqlite.
+# tests/deploy/test_replicas.py with HANDFIT_REPLICAS_STAND_IN=sqlite.
 #   docker-compose -p handfit -f deploy/compose.yaml -f deploy/compose.sqlite.yaml up -d
 services:
   handfit:

@@ -5,7 +5,7 @@
 # passes WebSocket streams (and their close code 1001 when a replica stops),
 # health-checks replicas on /readyz, drops a stopped one without failing a request and
 # takes it back when it returns. The faults of the replicas themselves are
-# deploy/test-replicas.py's. Prints `ok ...` or `FAIL ...` per check; the first failure
+# tests/deploy/test_replicas.py's. Prints `ok ...` or `FAIL ...` per check; the first failure
 # stops the run with a non-zero exit.
 #
 # Usage: tests/deploy/stack.sh

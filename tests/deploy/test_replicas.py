@@ -1,47 +1,54 @@
-#!/usr/bin/env python3
 """Fault tests of the replicated deployment (deploy/compose.yaml: three handfit replicas
-on one PostgreSQL server behind haproxy), driven with Docker Compose.
+on one PostgreSQL server behind haproxy), driven with Docker Compose, as pytest cases.
 
-Cases, in this order, each bounded in time; every check prints `ok` or `FAIL`, every
-figure is printed as it is measured:
+One stack is brought up for the module (the `stack` fixture) and every case runs on
+it, in this order, each bounded in time and starting by putting the stack right again
+(every replica and PostgreSQL running and connected, three replicas in the balancer):
 
-  cross    a calibration made through any replica streams through every other; a base
-           person added through one replica is used by the next calibration made
-           through another, and once deleted through a third, by none; a calibration
-           deleted through one replica is refused by another that had it prepared; a
-           stream ticket from one replica opens a stream on another
-  kill     `docker kill` of the replica holding the most sessions, under
-           `handfit load --reconnect` through the balancer and writes made on that
-           replica: every session it held is open again within 2 s through another,
-           no other session drops, no frame fails but those in flight, and every
-           write it acknowledged is there afterwards
-  rolling  every replica restarted in turn (SIGTERM, start, back in the balancer)
-           under `handfit load --reconnect` and HTTP reads and writes through the
-           balancer: nothing fails but the frames in flight at each drop, reported
-  pg-cut   PostgreSQL cut off from one replica (`docker network disconnect`): its
-           /readyz fails within 5 s, the balancer stops giving it new connections, its
-           live sessions go on streaming, its writes answer 503 problem+json within
-           10 s; connected again, it is ready, takes writes and has lost nothing
-  pg-kill  PostgreSQL killed and started again: every replica is unready meanwhile
-           and ready again afterwards without a restart of its own; writes made before
-           are there, writes after succeed, live sessions go on
-  load     `handfit load` against one replica directly, through the balancer to that
-           one replica, and through the balancer to three: figures; nothing may be lost
+  test_cross    a calibration made through any replica streams through every other; a
+                base person added through one replica is used by the next calibration
+                made through another, and once deleted through a third, by none; a
+                calibration deleted through one replica is refused by another that had
+                it prepared; a stream ticket from one replica opens a stream on another
+  test_kill     `docker kill` of the replica holding the most sessions, under
+                `handfit load --reconnect` through the balancer and writes made on that
+                replica: every session it held is open again within 2 s through
+                another, no other session drops, no frame fails but those in flight,
+                and every write it acknowledged is there afterwards
+  test_rolling  every replica restarted in turn (SIGTERM, start, back in the balancer)
+                under `handfit load --reconnect` and HTTP reads and writes through the
+                balancer: nothing fails but the frames in flight at each drop, reported
+  test_pg_cut   PostgreSQL cut off from one replica (`docker network disconnect`): its
+                /readyz fails within 5 s, the balancer stops giving it new connections,
+                its live sessions go on streaming, its writes answer 503 problem+json
+                within 10 s; connected again, it is ready, takes writes and has lost
+                nothing
+  test_pg_kill  PostgreSQL killed and started again: every replica is unready meanwhile
+                and ready again afterwards without a restart of its own; writes made
+                before are there, writes after succeed, live sessions go on
+  test_load     `handfit load` against one replica directly, through the balancer to
+                that one replica, and through the balancer to three: figures; nothing
+                may be lost
 
 The load clients run in a container on the replicas' network (the handfit image has the
 tools), so no published port sits in their path; the checks reach each replica with
 `docker exec` and the balancer on 127.0.0.1.
 
-Usage: deploy/test-replicas.py [--stand-in sqlite] [CASE ...]
-  --stand-in sqlite  the replicas share one SQLite file (compose.sqlite.yaml) instead of
-                     PostgreSQL; pg-cut and pg-kill are skipped, and say so
+Usage (from the repository root):
+  python3 -m pytest -q tests/deploy/test_replicas.py                  # every case
+  python3 -m pytest -q tests/deploy/test_replicas.py::test_kill       # one of them
+  python3 -m pytest -q -s tests/deploy/test_replicas.py               # each check as it passes
+Each check is printed as `ok ...` (shown with -s, or under a failure); the figures
+measured are printed in a `figures` section at the end, before pytest's closing line.
 Needs: a Docker engine, docker-compose (or `docker compose`), the images of
 deploy/images.sh and the handfit image (HANDFIT_IMAGE, default handfit:test, from
-deploy/build-image.sh), python3. Environment: HANDFIT_REPLICAS_TEST_TIMEOUT (seconds for
-the whole run, default 900), HANDFIT_LOAD_SESSIONS (default 200) and
-HANDFIT_LOAD_SECONDS (default 15) for the `load` case.
-Ends with `replicas: N passed, M failed` (and `, K skipped`); exits 1 on any failure.
-Everything it makes (containers, networks, volumes) is removed at the end.
+deploy/build-image.sh or tests/deploy/container.sh), python3 with pytest.
+Environment: HANDFIT_REPLICAS_STAND_IN=sqlite puts the replicas on one SQLite file
+(compose.sqlite.yaml) instead of PostgreSQL, and skips test_pg_cut and test_pg_kill;
+HANDFIT_REPLICAS_TEST_TIMEOUT (seconds for the whole run, setting up included, default
+900); HANDFIT_LOAD_SESSIONS (default 200) and HANDFIT_LOAD_SECONDS (default 15) size
+test_load. Everything it makes (containers, networks, volumes) is removed at the end,
+and a run that leaves anything behind fails.
 """
 
 import json
@@ -51,15 +58,15 @@ import secrets
 import signal
 import socket
 import subprocess
-import sys
 import threading
 import time
 import urllib.error
 import urllib.request
 from contextlib import contextmanager
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-CASES = ["cross", "kill", "rolling", "pg-cut", "pg-kill", "load"]
+import pytest
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 NEEDS_POSTGRES = {"pg-cut", "pg-kill"}
 # Seconds each case may take, setting the stack right before it included.
 LIMITS = {"cross": 120, "kill": 120, "rolling": 150, "pg-cut": 150, "pg-kill": 150, "load": 240}
@@ -75,10 +82,14 @@ REOPEN_LIMIT_MS = 2000.0
 PREFIX = []
 
 
-def log(msg):
+def unprefixed(msg):
     for p in PREFIX:
         msg = msg.replace(p, "")
-    print(msg, flush=True)
+    return msg
+
+
+def log(msg):
+    print(unprefixed(msg), flush=True)
 
 
 class CaseFailed(Exception):
@@ -225,7 +236,7 @@ class Stack:
     def logs_tail(self):
         p = subprocess.run(self.compose_cmd + ["logs", "--tail", "8"], env=self.env, capture_output=True,
                            text=True, timeout=60)
-        return "\n".join("    " + line[:300] for line in p.stdout.splitlines()[-40:])
+        return unprefixed("\n".join("    " + line[:300] for line in p.stdout.splitlines()[-40:]))
 
     # ----- HTTP -----
 
@@ -340,10 +351,12 @@ class Load:
 
 # ----- checks -----
 
-class Run:
-    def __init__(self):
-        self.passed = self.failed = self.skipped = 0
-        self.figures = []
+class Checks:
+    """Prints each check that holds and each figure measured; a check that does not hold
+    fails the case."""
+
+    def __init__(self, figures):
+        self.figures = figures
 
     def ok(self, msg):
         log(f"ok   {msg}")
@@ -354,7 +367,7 @@ class Run:
         self.ok(msg)
 
     def figure(self, case, text):
-        self.figures.append((case, text))
+        self.figures.append((case, unprefixed(text)))
         log(f"     {text}")
 
 
@@ -491,63 +504,138 @@ def whole(stack, limit=60):
     return time.monotonic() - t0
 
 
+# ----- the stack and the cases' bounds -----
+
+@pytest.fixture(scope="module")
+def stack():
+    """The Compose stack every case runs on: up before the first case, removed after the
+    last, and nothing of it may be left then."""
+    stand_in = os.environ.get("HANDFIT_REPLICAS_STAND_IN") or None
+    if stand_in not in (None, "sqlite"):
+        pytest.fail(f"HANDFIT_REPLICAS_STAND_IN takes: sqlite (not {stand_in!r})", pytrace=False)
+    total_limit = int(os.environ.get("HANDFIT_REPLICAS_TEST_TIMEOUT", "900"))
+    s = Stack(stand_in)
+    s.total_limit, s.deadline = total_limit, time.monotonic() + total_limit
+    PREFIX.extend([s.project + "_", s.project + "-"])
+
+    # SIGTERM as Ctrl-C: pytest stops and still tears the stack down.
+    def stop(signum, frame):
+        raise KeyboardInterrupt(f"stopped by signal {signum}")
+
+    old_term = signal.signal(signal.SIGTERM, stop)
+    set_up = False
+    try:
+        log(f"== stack {s.project}: image {s.image}, "
+            f"{'one SQLite file (stand-in)' if stand_in else 'PostgreSQL'}; balancer on 127.0.0.1:{s.port}")
+        try:
+            with time_limit(SETUP_LIMIT, "setting up"):
+                t0 = time.monotonic()
+                s.compose("up", "-d", timeout=SETUP_LIMIT)
+                wait_for(lambda: s.up_count() == 3, 60, "three replicas up in the balancer")
+                log(f"ok   compose up: PostgreSQL, 3 replicas and the balancer in {time.monotonic() - t0:.1f} s")
+        except Exception:
+            log("FAIL setting up; the stack's last log lines:")
+            log(s.logs_tail())
+            raise
+        set_up = True
+        yield s
+    finally:
+        left = s.down()
+        signal.signal(signal.SIGTERM, old_term)
+        if not left:
+            log("ok   clean-up: no container, network or volume of the run is left")
+        else:
+            log(f"FAIL clean-up: left behind {left}")
+            # After a failed setup its own error is the one to report.
+            if set_up:
+                pytest.fail(f"clean-up: left behind {left}", pytrace=False)
+
+
+@pytest.fixture
+def checks(figures):
+    return Checks(figures)
+
+
+@pytest.fixture(autouse=True)
+def bounded(request, stack):
+    """Each case within its time limit (LIMITS, and what is left of the whole run's), the
+    load clients it started removed afterwards. The pg cases are skipped on the SQLite
+    stand-in."""
+    case = request.node.originalname.removeprefix("test_").replace("_", "-")
+    if case in NEEDS_POSTGRES and stack.stand_in:
+        pytest.skip("needs PostgreSQL; the replicas share an SQLite file here")
+    limit = min(LIMITS[case], int(stack.deadline - time.monotonic()))
+    if limit <= 0:
+        pytest.fail(f"{case}: no time left of the run's {stack.total_limit} s", pytrace=False)
+    log(f"== {case} (at most {limit} s)")
+    t0 = time.monotonic()
+    try:
+        with time_limit(limit, case):
+            yield
+    finally:
+        log(f"== {case}: {time.monotonic() - t0:.1f} s")
+        for name in stack.client_names():
+            subprocess.run(["docker", "rm", "-f", "-v", name], capture_output=True, timeout=30)
+
+
 # ----- the cases -----
 
-def case_cross(stack, r):
+def test_cross(stack, checks):
+    whole(stack)
     reps = stack.replicas()
     # Every replica prepares a calibration first, so each has its caches filled.
     for c in reps:
         resp = stack.on(c, "POST", "/v1/calibrations", {"user": "warm", "fist": recording_fist("user-19.1")})
-        r.check(resp.status == 201, f"a calibration through {c}", repr(resp))
+        checks.check(resp.status == 201, f"a calibration through {c}", repr(resp))
     for maker in reps:
         cal = stack.on(maker, "POST", "/v1/calibrations", {"user": f"made-on-{maker}", "fist": recording_fist("user-17.6")})
-        r.check(cal.status == 201, f"calibration made through {maker}", repr(cal))
+        checks.check(cal.status == 201, f"calibration made through {maker}", repr(cal))
         cid = cal.json()["id"]
         for other in reps:
             if other == maker:
                 continue
             rep = stack.load(["--calibration", cid, "--sessions", "2", "--rate", "100", "--seconds", "1"],
                              url=f"http://{other}:8080").result(60)
-            load_clean(r, rep, f"streamed through {other}", allow_lost=False)
-            r.check(rep["answered"] >= 150, f"at least 150 frames through {other}", str(rep["answered"]))
+            load_clean(checks, rep, f"streamed through {other}", allow_lost=False)
+            checks.check(rep["answered"] >= 150, f"at least 150 frames through {other}", str(rep["answered"]))
     a, b, c = reps
     # An adaptive calibration lists every base person it was made from, with a weight.
     warm = lambda x: [u["hand_size_cm"] for u in stack.on(x, "POST", "/v1/calibrations", {
         "user": "bracket", "fist": recording_fist("user-19.1"), "mode": "adaptive"}).json()["base_persons"]]
     before = warm(b)
-    r.check(24.0 not in before, f"{b} calibrates from {before}")
+    checks.check(24.0 not in before, f"{b} calibrates from {before}")
     added = stack.on(a, "POST", "/v1/base-persons", {"profile": bundled_profile_as("replicas-24", 24.0)})
-    r.check(added.status == 201, f"base person of 24.0 cm added through {a}", repr(added))
+    checks.check(added.status == 201, f"base person of 24.0 cm added through {a}", repr(added))
     bid = added.json()["id"]
     used = warm(b)
-    r.check(24.0 in used, f"{b}'s next calibration uses it: {used}")
+    checks.check(24.0 in used, f"{b}'s next calibration uses it: {used}")
     fixed = stack.on(c, "POST", "/v1/calibrations", {"user": "fixed", "fist": recording_fist("user-19.1"), "mode": {"fixed": bid}})
-    r.check(fixed.status == 201 and fixed.json()["base_persons"][0]["id"] == bid,
+    checks.check(fixed.status == 201 and fixed.json()["base_persons"][0]["id"] == bid,
             f"{c} calibrates on it by id", repr(fixed))
     gone = stack.on(c, "DELETE", f"/v1/base-persons/{bid}")
-    r.check(gone.status == 204, f"deleted through {c}", repr(gone))
+    checks.check(gone.status == 204, f"deleted through {c}", repr(gone))
     for x in (a, b):
         used = warm(x)
-        r.check(24.0 not in used, f"{x}'s next calibration no longer uses it: {used}")
+        checks.check(24.0 not in used, f"{x}'s next calibration no longer uses it: {used}")
         refused = stack.on(x, "POST", "/v1/calibrations", {"user": "fixed", "fist": recording_fist("user-19.1"), "mode": {"fixed": bid}})
-        r.check(refused.status == 404 and "problem+json" in refused.ctype,
+        checks.check(refused.status == 404 and "problem+json" in refused.ctype,
                 f"{x} refuses a calibration on it by id: 404 problem+json", repr(refused))
     # A calibration prepared by b (streamed), deleted through a: b's streams refuse it.
     cid = stack.on(a, "POST", "/v1/calibrations", {"user": "doomed", "fist": recording_fist("user-17.6")}).json()["id"]
     rep = stack.load(["--calibration", cid, "--sessions", "1", "--seconds", "1"], url=f"http://{b}:8080").result(60)
-    load_clean(r, rep, f"streaming a calibration through {b}", allow_lost=False)
-    r.check(stack.on(a, "DELETE", f"/v1/calibrations/{cid}").status == 204, f"that calibration deleted through {a}")
+    load_clean(checks, rep, f"streaming a calibration through {b}", allow_lost=False)
+    checks.check(stack.on(a, "DELETE", f"/v1/calibrations/{cid}").status == 204, f"that calibration deleted through {a}")
     rep = stack.load(["--calibration", cid, "--sessions", "1", "--seconds", "1"], url=f"http://{b}:8080").result(60)
-    r.check(rep.get("no_report") and rep["exit"] != 0 and "404" in rep["stderr"],
+    checks.check(rep.get("no_report") and rep["exit"] != 0 and "404" in rep["stderr"],
             f"{b} refuses to stream it from then on: 404", rep["stderr"].strip()[-300:])
     # A stream ticket issued by one replica opens a stream on another.
     cid = stack.on(a, "POST", "/v1/calibrations", {"user": "ticket", "fist": recording_fist("user-17.6")}).json()["id"]
     t = stack.on(a, "POST", f"/v1/calibrations/{cid}/stream-tickets")
-    r.check(t.status in (200, 201), f"stream ticket issued by {a}", repr(t))
+    checks.check(t.status in (200, 201), f"stream ticket issued by {a}", repr(t))
     upgrade = stack.on(b, "GET", f"/v1/calibrations/{cid}/stream?ticket={t.json()['ticket']}", auth=False, timeout=2,
                        headers=["Connection: Upgrade", "Upgrade: websocket", "Sec-WebSocket-Version: 13",
                                 "Sec-WebSocket-Key: " + "dGhlIHNhbXBsZSBub25jZQ=="])
-    r.check(upgrade.status == 101, f"{b} opens a stream with it: 101", repr(upgrade))
+    checks.check(upgrade.status == 101, f"{b} opens a stream with it: 101", repr(upgrade))
 
 
 def hold_sessions(stack, n, seconds, extra=()):
@@ -569,11 +657,12 @@ def hold_sessions(stack, n, seconds, extra=()):
     return load, dict(counts)
 
 
-def case_kill(stack, r):
+def test_kill(stack, checks):
+    whole(stack)
     n = 30
     load, counts = hold_sessions(stack, n, 14)
     victim = max(counts, key=counts.get)
-    r.ok(f"{n} sessions through the balancer: {counts}")
+    checks.ok(f"{n} sessions through the balancer: {counts}")
     inside = Writer(stack, container=victim)
     through = Writer(stack)
     inside.start()
@@ -581,31 +670,31 @@ def case_kill(stack, r):
     time.sleep(2)
     kill_ms = now_ms()
     run(["docker", "kill", victim])
-    r.ok(f"docker kill {victim} (holding {counts[victim]} sessions)")
+    checks.ok(f"docker kill {victim} (holding {counts[victim]} sessions)")
     time.sleep(3)
     inside.stop()
     through.stop()
     rep = load.result(60)
-    load_clean(r, rep, "under the kill")
+    load_clean(checks, rep, "under the kill")
     drops = rep["interruptions"]
-    r.check(len(drops) == counts[victim], f"the {counts[victim]} sessions of {victim} dropped, no other",
+    checks.check(len(drops) == counts[victim], f"the {counts[victim]} sessions of {victim} dropped, no other",
             f"{len(drops)} drops")
     reopened = [d["at_unix_ms"] + d["reopen_ms"] - kill_ms for d in drops if d["reopen_ms"] is not None]
-    r.check(len(reopened) == len(drops), "every one of them reopened")
-    r.check(all(d["gap_ms"] is not None for d in drops), "and each went on streaming (answers came after)")
+    checks.check(len(reopened) == len(drops), "every one of them reopened")
+    checks.check(all(d["gap_ms"] is not None for d in drops), "and each went on streaming (answers came after)")
     worst = max(reopened)
-    r.check(worst <= REOPEN_LIMIT_MS, f"open again through another replica within {REOPEN_LIMIT_MS / 1000:g} s of the kill",
+    checks.check(worst <= REOPEN_LIMIT_MS, f"open again through another replica within {REOPEN_LIMIT_MS / 1000:g} s of the kill",
             f"the last after {worst:.0f} ms")
-    r.figure("kill", f"kill of a replica holding {counts[victim]} of {n} sessions: sessions open again "
+    checks.figure("kill", f"kill of a replica holding {counts[victim]} of {n} sessions: sessions open again "
              f"{min(reopened):.0f} to {worst:.0f} ms after the kill; " + describe_drops(rep))
-    r.check(len(inside.acked) > 0, f"{len(inside.acked)} writes acknowledged by {victim} before it died "
+    checks.check(len(inside.acked) > 0, f"{len(inside.acked)} writes acknowledged by {victim} before it died "
             f"({len(inside.refused)} cut short)")
-    r.check(len(through.acked) > 0, f"{len(through.acked)} writes acknowledged through the balancer meanwhile "
+    checks.check(len(through.acked) > 0, f"{len(through.acked)} writes acknowledged through the balancer meanwhile "
             f"({len(through.refused)} not: {sorted(set(through.refused))})")
     whole(stack)
     missing = [i for i in inside.acked + through.acked if stack.balancer("GET", f"/v1/calibrations/{i}").status != 200]
-    r.check(not missing, f"all {len(inside.acked) + len(through.acked)} acknowledged writes are there", f"missing {missing[:5]}")
-    r.figure("kill", f"writes: {len(inside.acked)} acknowledged by the killed replica, "
+    checks.check(not missing, f"all {len(inside.acked) + len(through.acked)} acknowledged writes are there", f"missing {missing[:5]}")
+    checks.figure("kill", f"writes: {len(inside.acked)} acknowledged by the killed replica, "
              f"{len(through.acked)} through the balancer, none lost")
 
 
@@ -634,10 +723,11 @@ class Http(threading.Thread):
             time.sleep(0.05)
 
 
-def case_rolling(stack, r):
+def test_rolling(stack, checks):
+    whole(stack)
     n = 30
     load, counts = hold_sessions(stack, n, 30)
-    r.ok(f"{n} sessions through the balancer: {counts}")
+    checks.ok(f"{n} sessions through the balancer: {counts}")
     cid = stack.balancer("POST", "/v1/calibrations", {"user": "rolling", "fist": recording_fist("user-17.6")}).json()["id"]
     http = Http(stack, cid)
     http.start()
@@ -648,98 +738,100 @@ def case_rolling(stack, r):
             run(["docker", "restart", "-t", "10", c], timeout=40)
             restarted = time.monotonic() - s
             wait_for(lambda: stack.ready(c) and stack.in_balancer(c), 30, f"{c} back in the balancer")
-            r.ok(f"{c} restarted in {restarted:.1f} s, back in the balancer {time.monotonic() - s:.1f} s after the stop began")
+            checks.ok(f"{c} restarted in {restarted:.1f} s, back in the balancer {time.monotonic() - s:.1f} s after the stop began")
     finally:
         http.done.set()
         http.join(timeout=20)
     roll = time.monotonic() - t0
     rep = load.result(60)
-    r.check(roll < 28, f"the rolling restart took {roll:.1f} s, within the load's 30 s")
-    load_clean(r, rep, "under the rolling restart")
+    checks.check(roll < 28, f"the rolling restart took {roll:.1f} s, within the load's 30 s")
+    load_clean(checks, rep, "under the rolling restart")
     drops = rep["interruptions"]
-    r.check(len(drops) >= n * 2 // 3 and all(d["reopen_ms"] is not None and d["gap_ms"] is not None for d in drops),
+    checks.check(len(drops) >= n * 2 // 3 and all(d["reopen_ms"] is not None and d["gap_ms"] is not None for d in drops),
             f"{len(drops)} session drops, each reopened and streaming again", describe_drops(rep))
-    r.check(not http.bad, f"{http.ok} HTTP requests through the balancer meanwhile, none failed",
+    checks.check(not http.bad, f"{http.ok} HTTP requests through the balancer meanwhile, none failed",
             f"{len(http.bad)} failed: {http.bad[:5]}")
-    r.figure("rolling", f"rolling restart of 3 replicas in {roll:.1f} s under {n} sessions: " + describe_drops(rep)
+    checks.figure("rolling", f"rolling restart of 3 replicas in {roll:.1f} s under {n} sessions: " + describe_drops(rep)
              + f"; {http.ok} HTTP requests, 0 failed")
 
 
-def case_pg_cut(stack, r):
+def test_pg_cut(stack, checks):
+    whole(stack)
     n = 30
     load, counts = hold_sessions(stack, n, 30)
     victim = max(counts, key=counts.get)
-    r.ok(f"{n} sessions through the balancer: {counts}")
+    checks.ok(f"{n} sessions through the balancer: {counts}")
     before = stack.on(victim, "POST", "/v1/calibrations", {"user": "before-cut", "fist": recording_fist("user-17.6")})
-    r.check(before.status == 201, f"a write through {victim} before the cut", repr(before))
+    checks.check(before.status == 201, f"a write through {victim} before the cut", repr(before))
     stot_ip = stack.front_ip(victim)
     t0 = time.monotonic()
     run(["docker", "network", "disconnect", stack.back, victim])
-    r.ok(f"PostgreSQL cut off from {victim} (docker network disconnect {stack.back})")
+    checks.ok(f"PostgreSQL cut off from {victim} (docker network disconnect {stack.back})")
     wait_for(lambda: not stack.ready(victim), 5, f"{victim}'s /readyz failing", poll=0.1)
     unready = time.monotonic() - t0
-    r.check(unready <= 5, f"{victim}'s /readyz fails {unready:.1f} s after the cut")
+    checks.check(unready <= 5, f"{victim}'s /readyz fails {unready:.1f} s after the cut")
     wait_for(lambda: stack.slots().get(stot_ip, ("", 0))[0].startswith("DOWN"), 10, f"the balancer taking {victim} out", poll=0.1)
     out = time.monotonic() - t0
-    r.ok(f"the balancer took it out {out:.1f} s after the cut")
+    checks.ok(f"the balancer took it out {out:.1f} s after the cut")
     stot = stack.slots().get(stot_ip, ("", -1))[1]
     probe = stack.load(["--sessions", 6, "--seconds", 2]).result(60)
-    load_clean(r, probe, "6 new sessions through the balancer", allow_lost=False)
-    r.check(stack.slots().get(stot_ip, ("", -2))[1] == stot, f"none of them went to {victim}")
+    load_clean(checks, probe, "6 new sessions through the balancer", allow_lost=False)
+    checks.check(stack.slots().get(stot_ip, ("", -2))[1] == stot, f"none of them went to {victim}")
     writes = []
     for path, body in (("/v1/calibrations", {"user": "during-cut", "fist": recording_fist("user-17.6")}),
                        ("/v1/base-persons", {"profile": bundled_profile_as("replicas-cut", 25.0)})):
         w = stack.on(victim, "POST", path, body, timeout=30)
         writes.append(w)
-        r.check(w.status == 503 and "application/problem+json" in w.ctype and w.seconds < WRITE_LIMIT_S,
+        checks.check(w.status == 503 and "application/problem+json" in w.ctype and w.seconds < WRITE_LIMIT_S,
                 f"POST {path} on {victim}: 503 problem+json in {w.seconds:.1f} s", repr(w))
     live = stack.sessions_open(victim)
-    r.check(live == counts[victim], f"its {live} live sessions are still open")
+    checks.check(live == counts[victim], f"its {live} live sessions are still open")
     time.sleep(2)
     run(["docker", "network", "connect", stack.back, victim])
     t1 = time.monotonic()
     back = wait_for(lambda: stack.ready(victim), 20, f"{victim} ready again")
     wait_for(lambda: stack.in_balancer(victim), 10, "the balancer taking it back")
     again = time.monotonic() - t1
-    r.ok(f"connected again: ready after {back:.1f} s, in the balancer after {again:.1f} s")
+    checks.ok(f"connected again: ready after {back:.1f} s, in the balancer after {again:.1f} s")
     after = stack.on(victim, "POST", "/v1/calibrations", {"user": "after-cut", "fist": recording_fist("user-17.6")})
-    r.check(after.status == 201, f"a write through {victim} after", repr(after))
+    checks.check(after.status == 201, f"a write through {victim} after", repr(after))
     got = stack.on(victim, "GET", f"/v1/calibrations/{before.json()['id']}")
-    r.check(got.status == 200 and got.json() == before.json(), "the write from before the cut is there, whole")
+    checks.check(got.status == 200 and got.json() == before.json(), "the write from before the cut is there, whole")
     rep = load.result(60)
-    load_clean(r, rep, "through the cut", allow_lost=False)
-    r.check(not rep["interruptions"], f"no session dropped ({counts[victim]} streamed on {victim} all along)",
+    load_clean(checks, rep, "through the cut", allow_lost=False)
+    checks.check(not rep["interruptions"], f"no session dropped ({counts[victim]} streamed on {victim} all along)",
             describe_drops(rep))
-    r.figure("pg-cut", f"PostgreSQL cut off from a replica holding {counts[victim]} of {n} sessions: /readyz failed "
+    checks.figure("pg-cut", f"PostgreSQL cut off from a replica holding {counts[victim]} of {n} sessions: /readyz failed "
              f"after {unready:.1f} s, out of the balancer after {out:.1f} s, writes 503 in "
              f"{max(w.seconds for w in writes):.1f} s at most, no session dropped; reconnected: ready after "
              f"{back:.1f} s, back in the balancer after {again:.1f} s")
 
 
-def case_pg_kill(stack, r):
+def test_pg_kill(stack, checks):
+    whole(stack)
     n = 30
     reps = stack.replicas()
     started = {c: stack.inspect(c, "{{.State.StartedAt}} {{.RestartCount}}") for c in reps}
     load, counts = hold_sessions(stack, n, 30)
-    r.ok(f"{n} sessions through the balancer: {counts}")
+    checks.ok(f"{n} sessions through the balancer: {counts}")
     before = stack.balancer("POST", "/v1/calibrations", {"user": "before-kill", "fist": recording_fist("user-17.6")})
-    r.check(before.status == 201, "a write through the balancer before", repr(before))
+    checks.check(before.status == 201, "a write through the balancer before", repr(before))
     pg = stack.postgres()
     t0 = time.monotonic()
     run(["docker", "kill", pg])
-    r.ok(f"docker kill {pg}")
+    checks.ok(f"docker kill {pg}")
     wait_for(lambda: not any(stack.ready(c) for c in reps), 10, "every replica unready", poll=0.2)
     unready = time.monotonic() - t0
-    r.ok(f"every replica's /readyz fails {unready:.1f} s after the kill")
+    checks.ok(f"every replica's /readyz fails {unready:.1f} s after the kill")
     w = stack.on(reps[0], "POST", "/v1/calibrations", {"user": "during-kill", "fist": recording_fist("user-17.6")}, timeout=30)
-    r.check(w.status == 503 and "application/problem+json" in w.ctype and w.seconds < WRITE_LIMIT_S,
+    checks.check(w.status == 503 and "application/problem+json" in w.ctype and w.seconds < WRITE_LIMIT_S,
             f"a write on a replica meanwhile: 503 problem+json in {w.seconds:.1f} s", repr(w))
     # With no replica ready the balancer answers for them, in the same form.
     wait_for(lambda: stack.in_service() == 0, 10, "the balancer taking every replica out")
     health = stack.balancer("GET", "/balancer/healthz", auth=False)
-    r.check(health.status == 503, "/balancer/healthz: 503", repr(health))
+    checks.check(health.status == 503, "/balancer/healthz: 503", repr(health))
     lb = stack.balancer("POST", "/v1/calibrations", {"user": "during-kill", "fist": recording_fist("user-17.6")})
-    r.check(lb.status == 503 and "application/problem+json" in lb.ctype and lb.json()["code"] == "unavailable",
+    checks.check(lb.status == 503 and "application/problem+json" in lb.ctype and lb.json()["code"] == "unavailable",
             "a write through the balancer: 503 problem+json `unavailable` from the balancer", repr(lb))
     run(["docker", "start", pg])
     t1 = time.monotonic()
@@ -749,24 +841,25 @@ def case_pg_kill(stack, r):
     ready = time.monotonic() - t1
     wait_for(lambda: stack.up_count() == 3, 15, "three replicas up in the balancer")
     up = time.monotonic() - t1
-    r.ok(f"PostgreSQL started again: healthy after {healthy:.1f} s, every replica ready after {ready:.1f} s, "
+    checks.ok(f"PostgreSQL started again: healthy after {healthy:.1f} s, every replica ready after {ready:.1f} s, "
          f"all in the balancer after {up:.1f} s")
     now = {c: stack.inspect(c, "{{.State.StartedAt}} {{.RestartCount}}") for c in reps}
-    r.check(now == started, "no replica was restarted", f"{started} then {now}")
+    checks.check(now == started, "no replica was restarted", f"{started} then {now}")
     for c in reps:
         w = stack.on(c, "POST", "/v1/calibrations", {"user": "after-kill", "fist": recording_fist("user-17.6")})
-        r.check(w.status == 201, f"a write through {c} after", repr(w))
+        checks.check(w.status == 201, f"a write through {c} after", repr(w))
     got = stack.balancer("GET", f"/v1/calibrations/{before.json()['id']}")
-    r.check(got.status == 200 and got.json() == before.json(), "the write from before the kill is there, whole")
+    checks.check(got.status == 200 and got.json() == before.json(), "the write from before the kill is there, whole")
     rep = load.result(60)
-    load_clean(r, rep, "through the kill of PostgreSQL", allow_lost=False)
-    r.check(not rep["interruptions"], "no session dropped", describe_drops(rep))
-    r.figure("pg-kill", f"PostgreSQL killed: every replica unready after {unready:.1f} s, writes 503 in "
+    load_clean(checks, rep, "through the kill of PostgreSQL", allow_lost=False)
+    checks.check(not rep["interruptions"], "no session dropped", describe_drops(rep))
+    checks.figure("pg-kill", f"PostgreSQL killed: every replica unready after {unready:.1f} s, writes 503 in "
              f"{w.seconds:.1f} s; started again: replicas ready {ready - healthy:.1f} s after PostgreSQL was "
              f"healthy ({healthy:.1f} s), none restarted, no session dropped")
 
 
-def case_load(stack, r):
+def test_load(stack, checks):
+    whole(stack)
     sessions = int(os.environ.get("HANDFIT_LOAD_SESSIONS", "200"))
     seconds = float(os.environ.get("HANDFIT_LOAD_SECONDS", "15"))
     args = ["--sessions", sessions, "--rate", 75, "--seconds", seconds]
@@ -776,7 +869,7 @@ def case_load(stack, r):
     results = []
     for what, url in runs:
         rep = stack.load(args, url=url).result(seconds + 90)
-        load_clean(r, rep, what, allow_lost=False)
+        load_clean(checks, rep, what, allow_lost=False)
         results.append((what, rep))
     # The other two stopped (not removed: `down -v` then removes their volumes too).
     for c in stack.replicas()[1:]:
@@ -784,107 +877,12 @@ def case_load(stack, r):
     wait_for(lambda: stack.up_count() == 1 and stack.in_balancer(one), 40, "one replica up in the balancer")
     rep = stack.load(args, url="http://balancer:8080").result(seconds + 90)
     what = "through the balancer to that one replica"
-    load_clean(r, rep, what, allow_lost=False)
+    load_clean(checks, rep, what, allow_lost=False)
     results.append((what, rep))
     for what, rep in results:
-        r.figure("load", f"{what}: " + describe_load(rep))
+        checks.figure("load", f"{what}: " + describe_load(rep))
     direct, single = results[1][1], results[2][1]
     ratio = lambda a, b: "-" if not a or not b else f"{a / b:.2f}"
-    r.figure("load", f"balancer overhead on one replica: p50 x{ratio(single['latency_ms'][0], direct['latency_ms'][0])}, "
+    checks.figure("load", f"balancer overhead on one replica: p50 x{ratio(single['latency_ms'][0], direct['latency_ms'][0])}, "
              f"p99 x{ratio(single['latency_ms'][1], direct['latency_ms'][1])} "
              f"(+{single['latency_ms'][0] - direct['latency_ms'][0]:.2f} ms at p50)")
-
-
-def describe(e):
-    """A failure as one message: ours as they are, anything else with its traceback."""
-    if isinstance(e, (CaseFailed, OutOfTime)):
-        return str(e)
-    import traceback
-    return "".join(traceback.format_exception(e)).strip()
-
-
-RUNNERS = {"cross": case_cross, "kill": case_kill, "rolling": case_rolling, "pg-cut": case_pg_cut,
-           "pg-kill": case_pg_kill, "load": case_load}
-
-
-def main():
-    argv = sys.argv[1:]
-    stand_in = None
-    if argv[:1] == ["--stand-in"]:
-        if argv[1:2] != ["sqlite"]:
-            sys.exit("--stand-in takes: sqlite")
-        stand_in, argv = "sqlite", argv[2:]
-    unknown = [c for c in argv if c not in CASES]
-    if unknown:
-        sys.exit(f"unknown case(s) {unknown}; the cases are {CASES}")
-    wanted = [c for c in CASES if not argv or c in argv]
-    total_limit = int(os.environ.get("HANDFIT_REPLICAS_TEST_TIMEOUT", "900"))
-    deadline = time.monotonic() + total_limit
-    started = time.monotonic()
-    r = Run()
-    stack = Stack(stand_in)
-    PREFIX.extend([stack.project + "_", stack.project + "-"])
-
-    def stop(signum, frame):
-        raise SystemExit(f"stopped by signal {signum}")
-
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, stop)
-    try:
-        print(f"== stack {stack.project}: image {stack.image}, "
-            f"{'one SQLite file (stand-in)' if stand_in else 'PostgreSQL'}; balancer on 127.0.0.1:{stack.port}", flush=True)
-        try:
-            with time_limit(SETUP_LIMIT, "setting up"):
-                t0 = time.monotonic()
-                stack.compose("up", "-d", timeout=SETUP_LIMIT)
-                wait_for(lambda: stack.up_count() == 3, 60, "three replicas up in the balancer")
-                r.ok(f"compose up: PostgreSQL, 3 replicas and the balancer in {time.monotonic() - t0:.1f} s")
-        except Exception as e:
-            log(f"FAIL setting up: {describe(e)}")
-            log(stack.logs_tail())
-            r.failed += 1
-            wanted = []
-        for case in wanted:
-            if case in NEEDS_POSTGRES and stand_in:
-                log(f"== {case}: skipped (needs PostgreSQL; the replicas share an SQLite file here)")
-                r.skipped += 1
-                continue
-            limit = min(LIMITS[case], int(deadline - time.monotonic()))
-            log(f"== {case} (at most {limit} s)")
-            if limit <= 0:
-                log(f"FAIL {case}: no time left of the run's {total_limit} s")
-                r.failed += 1
-                continue
-            t0 = time.monotonic()
-            try:
-                with time_limit(limit, case):
-                    whole(stack)
-                    RUNNERS[case](stack, r)
-                r.passed += 1
-                log(f"passed {case} in {time.monotonic() - t0:.1f} s")
-            except Exception as e:
-                r.failed += 1
-                log(f"FAIL {case}: {describe(e)}")
-                log(stack.logs_tail())
-            finally:
-                for name in stack.client_names():
-                    subprocess.run(["docker", "rm", "-f", "-v", name], capture_output=True, timeout=30)
-    finally:
-        left = stack.down()
-        if left:
-            log(f"FAIL clean-up: left behind {left}")
-            r.failed += 1
-        else:
-            log("ok   clean-up: no container, network or volume of the run is left")
-        if r.figures:
-            log("== figures")
-            for case, text in r.figures:
-                log(f"{case}: {text}")
-        log(f"== {time.monotonic() - started:.0f} s in all")
-        skipped = f", {r.skipped} skipped" if r.skipped else ""
-        log(f"replicas: {r.passed} passed, {r.failed} failed{skipped}")
-    sys.exit(1 if r.failed else 0)
-
-
-if __name__ == "__main__":
-    main()
