@@ -6,7 +6,9 @@
 # long each step took; stops at the first that fails, with its exit code. The last line
 # is pytest's for the replica faults (`6 passed in ...s`).
 #
-# Usage: tests/deploy/run.sh        (as root: debootstrap and chroot make the base images)
+# Usage: tests/deploy/run.sh [BINARY]   (as root: debootstrap and chroot make the base images)
+#   BINARY  a release build of handfit to put in the image (as .ci/run passes the one
+#           it built); without it, `cargo build --release` makes one
 # Needs: a Docker engine, docker-compose (or `docker compose`), cargo, curl, python3
 # (pip installs `websockets` and `pytest` when missing). CARGO_TARGET_DIR is honoured;
 # HANDFIT_IMAGES_CACHE is deploy/images.sh's cache folder.
@@ -30,8 +32,13 @@ python3 -c 'import pytest' 2>/dev/null || {
 }
 # HANDFIT_IMAGES_REBUILD=1 rebuilds the base images even when they are up to date.
 step "base images" deploy/images.sh ${HANDFIT_IMAGES_REBUILD:+--rebuild}
-step "release binary" cargo build --release --locked --bin handfit
-step "image checks" tests/deploy/container.sh "$target/release/handfit"
+if [ $# -ge 1 ]; then
+  binary=$1
+else
+  step "release binary" cargo build --release --locked --bin handfit
+  binary=$target/release/handfit
+fi
+step "image checks" tests/deploy/container.sh "$binary"
 step "stack checks" tests/deploy/stack.sh
 echo "== tests/deploy/run.sh: all but the replica faults took $((SECONDS - t_all)) s"
 echo "== tests/deploy/run.sh: replica faults"
