@@ -241,6 +241,57 @@ def test_create_open_filter_and_delete_calibrations(server, driver, console):
     assert status == 404
 
 
+# Each calibration mode of the server, as it goes on the wire and as the panel labels it.
+MODES = [
+    ("personalized", None, "personalized"),
+    ("adaptive", None, "adaptive"),
+    ("fixed", "synthetic-17.1", "fixed: synthetic-17.1"),
+]
+
+
+@pytest.mark.parametrize("mode, base_person, label", MODES, ids=[m[0] for m in MODES])
+def test_each_mode_is_created_from_the_form_and_labelled_alike_everywhere(server, driver, console, mode, base_person, label):
+    user = f"browser-mode-{mode}"
+    for c in server.ok("GET", f"/v1/calibrations?user={user}")["calibrations"]:
+        server.ok("DELETE", f"/v1/calibrations/{c['id']}")
+    go(driver, server, "calibrations")
+    driver.refresh()  # a fresh form, not the one an earlier test filled in
+    form = wait(driver, lambda d: d.find_elements(By.CSS_SELECTOR, 'form[aria-labelledby="cal-new-title"]'), what="the form")[0]
+    form.find_element(By.NAME, "user").send_keys(user)
+    modes = Select(form.find_element(By.NAME, "mode"))
+    assert [o.get_attribute("value") for o in modes.options] == [m[0] for m in MODES]
+    modes.select_by_value(mode)
+    fixed = form.find_element(By.NAME, "fixed")
+    assert fixed.is_enabled() == (base_person is not None), "the base person is asked for the fixed mode only"
+    want = mode
+    if base_person:
+        bp = next(p for p in server.ok("GET", "/v1/base-persons")["base_persons"] if p["name"] == base_person)
+        wait(driver, lambda d: [o for o in Select(fixed).options if o.get_attribute("value") == bp["id"]], what="the base persons")
+        Select(fixed).select_by_value(bp["id"])
+        want = {"fixed": bp["id"]}
+    css(driver, "#cal-file").send_keys(str(PROFILES / "user-19.1.recording.json"))
+    wait(driver, lambda d: d.find_element(By.NAME, "fist").get_attribute("value").startswith("[["), what="the fist")
+    form.find_element(By.XPATH, ".//button[text()='Create calibration']").click()
+    wait(driver, lambda d: user in d.find_element(By.CSS_SELECTOR, "#calibration-detail h2").text, timeout=30, what="the new calibration")
+    stored = server.ok("GET", f"/v1/calibrations?user={user}")["calibrations"]
+    assert len(stored) == 1 and stored[0]["mode"] == want, stored
+    cal_id = stored[0]["id"]
+
+    # The detail...
+    shown = css(driver, "#calibration-detail").find_element(By.XPATH, ".//dt[text()='Mode']/following-sibling::dd[1]").text
+    assert shown == label, shown
+    # ...the list...
+    headers = [th.text.strip(" ▲▼") for th in driver.find_elements(By.CSS_SELECTOR, "table.data thead th")]
+    row = wait(driver, lambda d: d.find_elements(By.CSS_SELECTOR, f'tr[data-id="{cal_id}"]'), what="the row")[0]
+    cell = row.find_elements(By.TAG_NAME, "td")[headers.index("Mode")].text
+    assert cell == label, (headers, cell)
+    # ...and the live view's choice of calibration.
+    go(driver, server, f"live/{cal_id}")
+    calibration = wait(driver, lambda d: [o for o in Select(d.find_element(By.NAME, "calibration")).options if o.get_attribute("value") == cal_id], what="the calibrations")[0]
+    assert calibration.is_selected()
+    assert calibration.text.split(" · ")[2] == label, calibration.text
+
+
 def test_hand_size_chart_shows_base_persons_users_and_the_line(server, driver, console):
     go(driver, server, "hand-size")
     wait(driver, lambda d: d.find_elements(By.CSS_SELECTOR, "svg.chart g.base"), what="the chart")

@@ -10,6 +10,9 @@ import {
   fill,
   h,
   messageArea,
+  MODES,
+  modeLabel,
+  modeValue,
   motionLabel,
   num,
   parseSensors,
@@ -40,11 +43,6 @@ export function parseFist(text) {
   return value;
 }
 
-function modeText(mode, names) {
-  if (mode === 'personalized') return 'personalized';
-  return `fixed: ${names.get(mode.fixed) ?? mode.fixed}`;
-}
-
 export function mount(root, openId) {
   const listMsg = messageArea();
   const detail = h('section', { class: 'card', hidden: true, id: 'calibration-detail', 'aria-live': 'polite' });
@@ -59,7 +57,7 @@ export function mount(root, openId) {
     rowProps: (c) => ({ dataset: { id: c.id, user: c.user } }),
     columns: [
       { key: 'user', label: 'User', value: (c) => c.user },
-      { key: 'mode', label: 'Mode', value: (c) => modeText(c.mode, names) },
+      { key: 'mode', label: 'Mode', value: (c) => modeLabel(c.mode, names) },
       { key: 'hand', label: 'Hand size (cm)', numeric: true, value: (c) => c.hand_size_cm, cell: (c) => num(c.hand_size_cm, 2) },
       { key: 'extrapolated', label: 'Extrapolated', value: (c) => (c.extrapolated ? 'yes' : 'no') },
       { key: 'frames', label: 'Frames', value: (c) => (c.raw_frames ? 'raw' : 'normalized') },
@@ -120,7 +118,7 @@ export function mount(root, openId) {
           'dl',
           { class: 'facts' },
           h('dt', {}, 'Mode'),
-          h('dd', {}, modeText(c.mode, names)),
+          h('dd', {}, modeLabel(c.mode, names)),
           h('dt', {}, 'Hand size'),
           h('dd', {}, `${num(c.hand_size_cm, 3)} cm, estimated from the fist (eq 3.1)`),
           h('dt', {}, 'Extrapolated'),
@@ -224,7 +222,7 @@ export function mount(root, openId) {
     h('button', { type: 'submit' }, 'Create calibration'),
     createMsg,
   );
-  fill(form.elements.mode, h('option', { value: 'personalized' }, 'personalized (interpolated by hand size)'), h('option', { value: 'fixed' }, 'fixed (one base person)'));
+  fill(form.elements.mode, MODES.map((m) => h('option', { value: m.name }, `${m.name} (${m.summary})`)));
   fill(form.elements.normMethod, h('option', { value: 'samples' }, 'samples at 0, 30, 60 and 90 degrees'), h('option', { value: 'coefficients' }, 'known coefficients'));
 
   function fillFixedChoices() {
@@ -235,7 +233,7 @@ export function mount(root, openId) {
   }
 
   function sync() {
-    form.elements.fixed.disabled = form.elements.mode.value !== 'fixed';
+    form.elements.fixed.disabled = !MODES.find((m) => m.name === form.elements.mode.value)?.basePerson;
     normBox.hidden = !rawBox.checked;
     const bySamples = form.elements.normMethod.value === 'samples';
     normBox.querySelector('.samples').hidden = !bySamples;
@@ -276,7 +274,7 @@ export function mount(root, openId) {
     let body;
     try {
       body = { user: form.elements.user.value, fist: parseFist(form.elements.fist.value) };
-      body.mode = form.elements.mode.value === 'fixed' ? { fixed: form.elements.fixed.value } : 'personalized';
+      body.mode = modeValue(form.elements.mode.value, form.elements.fixed.value);
       if (rawBox.checked) {
         if (form.elements.normMethod.value === 'samples') {
           body.normalization = {

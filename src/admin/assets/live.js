@@ -5,7 +5,7 @@
 
 import { api, openStream, path } from './api.js';
 import { FINGER_NAMES, VIEWS, drawHand, extent } from './hand.js';
-import { dropZone, errorWords, field, fill, h, messageArea, motionLabel, num, readJson, say, svg, when } from './ui.js';
+import { dropZone, errorWords, field, fill, h, messageArea, modeLabel, motionLabel, num, readJson, say, svg, when } from './ui.js';
 
 export const title = 'Live';
 
@@ -148,12 +148,17 @@ export function mount(root, calibrationArg) {
 
   async function loadCalibrations(select) {
     try {
-      const { calibrations: list } = await api('GET', '/v1/calibrations?limit=1000');
+      const [{ calibrations: list }, { base_persons: bps }] = await Promise.all([
+        api('GET', '/v1/calibrations?limit=1000'),
+        // Only for the names of fixed modes' base persons: without them, their ids.
+        api('GET', '/v1/base-persons').catch(() => ({ base_persons: [] })),
+      ]);
       calibrations = list;
+      const names = new Map(bps.map((p) => [p.id, p.name]));
       fill(
         controls.elements.calibration,
         list.map((c) =>
-          h('option', { value: c.id }, `${c.user} · ${num(c.hand_size_cm, 2)} cm · ${c.mode === 'personalized' ? 'personalized' : 'fixed'} · ${c.raw_frames ? 'raw frames' : 'normalized'} · ${when(c.created_at)}`),
+          h('option', { value: c.id }, `${c.user} · ${num(c.hand_size_cm, 2)} cm · ${modeLabel(c.mode, names)} · ${c.raw_frames ? 'raw frames' : 'normalized'} · ${when(c.created_at)}`),
         ),
       );
       const wanted = select ?? calibrationArg;

@@ -88,6 +88,40 @@ export function motionLabel(name) {
   return name.replaceAll('_', ' ');
 }
 
+/**
+ * The server's calibration modes, in the order the form offers them. On the wire a
+ * mode is its name as a string, or `{ name: base person id }` for the one that takes
+ * a base person (`{"fixed": id}`).
+ */
+export const MODES = [
+  { name: 'personalized', summary: 'interpolated by hand size' },
+  { name: 'adaptive', summary: 'every base person, weighted by hand size' },
+  { name: 'fixed', summary: 'one base person', basePerson: true },
+];
+
+/** A mode's name: `"adaptive"` → adaptive, `{"fixed": id}` → fixed. */
+export function modeName(mode) {
+  if (typeof mode === 'string') return mode;
+  const keys = mode && typeof mode === 'object' ? Object.keys(mode) : [];
+  return keys.length === 1 ? keys[0] : JSON.stringify(mode);
+}
+
+/** The mode to send for a name (and, for fixed, the base person's id). */
+export function modeValue(name, basePersonId) {
+  return MODES.find((m) => m.name === name)?.basePerson ? { [name]: basePersonId } : name;
+}
+
+/**
+ * A mode as shown everywhere in the panel: its name, and for fixed the base person's
+ * name from `names` (id → name) when known, else its id.
+ */
+export function modeLabel(mode, names) {
+  const name = modeName(mode);
+  if (!mode || typeof mode !== 'object' || !Object.hasOwn(mode, name)) return name;
+  const id = mode[name];
+  return `${name}: ${names?.get(id) ?? id}`;
+}
+
 /** Shows a message in a message area: kind is 'info', 'ok' or 'error'. */
 export function say(el, kind, text) {
   el.className = `msg msg-${kind}`;
