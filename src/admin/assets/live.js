@@ -266,8 +266,10 @@ export function mount(root, calibrationArg) {
     last = null;
   }
 
-  async function start(paused = false) {
+  /** Opens a session; paused, it sends nothing until asked, or one frame with step. */
+  async function start(paused = false, step = false) {
     stop();
+    stepWhenOpen = step;
     const cal = selectedCalibration();
     if (!cal) return say(msg, 'error', 'Choose a calibration first.');
     if (!frames.length) return say(msg, 'error', 'Choose a recording with frames first.');
@@ -388,8 +390,7 @@ export function mount(root, calibrationArg) {
   stepBtn.addEventListener('click', () => {
     if (state === 'paused') sendNext();
     else if (!ws) {
-      stepWhenOpen = true;
-      start(true);
+      start(true, true);
     }
   });
 
