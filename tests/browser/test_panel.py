@@ -73,6 +73,31 @@ def page_shot(driver, name):
     shot(driver, name)
 
 
+def hands_geometry(driver):
+    """The live picture's screen box and, for every drawn shape of the hands (with half
+    its stroke) and every label, how far it sticks out of the picture."""
+    return driver.execute_script(
+        """
+        const pic = document.querySelector('svg.hands');
+        const frame = pic.getBoundingClientRect();
+        const out = (r, pad) => Math.max(frame.left - (r.left - pad), (r.right + pad) - frame.right, frame.top - (r.top - pad), (r.bottom + pad) - frame.bottom);
+        const shapes = [...pic.querySelectorAll('g.hand polyline, g.hand polygon, g.hand circle')].map((e) => {
+          const style = getComputedStyle(e);
+          const pad = style.stroke === 'none' ? 0 : (parseFloat(style.strokeWidth) || 0) / 2 * e.getScreenCTM().a;
+          return { what: `${e.closest('g.hand').getAttribute('class')} ${e.closest('[data-finger]')?.dataset.finger ?? e.tagName}`, out: out(e.getBoundingClientRect(), pad) };
+        });
+        const labels = [...pic.querySelectorAll('text')].map((t) => ({ what: t.textContent, out: out(t.getBoundingClientRect(), 0) }));
+        const hands = [...pic.querySelectorAll('g.hand')].map((g) => g.getBoundingClientRect());
+        return {
+          frame: { width: frame.width, height: frame.height },
+          hands: hands.length,
+          drawnHeight: hands.length ? Math.max(...hands.map((r) => r.height)) : 0,
+          cut: [...shapes, ...labels].filter((s) => s.out > 0.5),
+        };
+        """
+    )
+
+
 def mean_abs_error(estimates, truth):
     total = 0.0
     for est, true in zip(estimates, truth):
@@ -395,12 +420,55 @@ def test_live_view_streams_a_bundled_recording(server, driver, console):
     )["estimates"]
     if max(abs(a - b) for a, b in zip(previous["angles"][1], step_estimate["angles"][1])) > 0.5:
         assert points(driver, finger) != before
+    g = hands_geometry(driver)
+    assert g["hands"] == 2 and not g["cut"], g
     driver.find_element(By.CSS_SELECTOR, ".live details summary").click()
     index_row = driver.find_elements(By.CSS_SELECTOR, "#live-angles tbody tr")[1].text
     assert " ".join(f"{a:.2f}" for a in step_estimate["angles"][1]) in index_row, index_row
     page_shot(driver, "live")
     driver.find_element(By.ID, "live-stop").click()
     wait(driver, lambda d: status.get_attribute("data-state") == "idle", what="the stop")
+
+
+def test_live_view_keeps_the_whole_hand_in_the_picture(server, driver, console, tmp_path):
+    # True angles the bundled recordings reach and beyond: a knuckle bent with the rest
+    # of the finger straight (fingertips farthest from the palm), overstretched fingers,
+    # a hand bent past what it can; sensor values from a real recording and far outside
+    # it, so that the estimates go to the ends too.
+    real = [f["s"] for f in recording(LIVE_RECORDING)["motions"]["tripod"][0][::40]]
+    poses = [
+        [[0, 0, 90]] * 5,
+        [[0, 0, 115]] * 5,
+        [[-15, -15, -15]] * 5,
+        [[0, 120, 0]] * 5,
+        [[150, 150, 150]] * 5,
+        [[-5, 60, 0]] + [[0, 0, 100]] * 4,
+    ]
+    sensors = real[:3] + [[-60.0] * 5, [330.0] * 5, [0.0, 330.0, -60.0, 330.0, 0.0]]
+    frames = [{"s": s, "angles": a} for s, a in zip(sensors, poses)]
+    path = tmp_path / "extreme.recording.json"
+    path.write_text(json.dumps({"name": "extreme poses", "hand_size_cm": 19.0, "motions": {"standard": [frames]}}))
+    cal = server.ok("GET", "/v1/calibrations?user=browser-user")["calibrations"][0]
+
+    go(driver, server, f"live/{cal['id']}")
+    wait(driver, lambda d: Select(d.find_element(By.NAME, "calibration")).first_selected_option.get_attribute("value") == cal["id"], what="the calibration")
+    css(driver, "#live-file").send_keys(str(path))
+    wait(driver, lambda d: "“extreme poses”" in text_of(d, "#live-source"), what="the file")
+    status = css(driver, "#live-status")
+    views = [o.get_attribute("value") for o in Select(driver.find_element(By.NAME, "view")).options]
+    assert len(views) >= 2
+    for n in range(1, len(frames) + 1):
+        driver.find_element(By.ID, "live-step").click()
+        wait(driver, lambda d: status.get_attribute("data-answered") == str(n), timeout=30, what=f"answer {n}")
+        for view in views:
+            Select(driver.find_element(By.NAME, "view")).select_by_value(view)
+            g = hands_geometry(driver)
+            assert g["hands"] == 2, g
+            assert not g["cut"], f"frame {n}, view {view}: cut off by the picture's edge (px): {g['cut']}"
+            # Room is made by fitting the picture, not by drawing a tiny hand.
+            assert g["drawnHeight"] >= 0.4 * g["frame"]["height"], (n, view, g)
+    assert status.get_attribute("data-state") == "finished"
+    Select(driver.find_element(By.NAME, "view")).select_by_value(views[0])
 
 
 def test_sessions_page_shows_live_sessions_as_they_come_and_go(server, driver, console):

@@ -35,22 +35,25 @@ const scale = (a, k) => a.map((v) => v * k);
 const dot = (a, b) => a.reduce((s, v, i) => s + v * b[i], 0);
 const unit = (a) => scale(a, 1 / Math.hypot(...a));
 
+/** The four points (base, two joints, tip) of one finger bent by [j1, j2, j3]. */
+function chain(f, [j1, j2, j3]) {
+  let d = unit(f.dir);
+  let n = unit(add(f.toward, scale(d, -dot(f.toward, d))));
+  let p = f.base;
+  const points = [p];
+  // Proximal joint first: j3, then j2, then j1.
+  for (const [k, a] of [j3, j2, j1].entries()) {
+    const t = (a * Math.PI) / 180;
+    [d, n] = [add(scale(d, Math.cos(t)), scale(n, Math.sin(t))), add(scale(n, Math.cos(t)), scale(d, -Math.sin(t)))];
+    p = add(p, scale(d, f.lengths[k]));
+    points.push(p);
+  }
+  return points;
+}
+
 /** The four points (base, two joints, tip) of each finger, in the hand frame. */
 export function skeleton(angles) {
-  return FINGERS.map((f, i) => {
-    let d = unit(f.dir);
-    let n = unit(add(f.toward, scale(d, -dot(f.toward, d))));
-    let p = f.base;
-    const points = [p];
-    // Proximal joint first: j3, then j2, then j1.
-    for (let k = 0; k < 3; k += 1) {
-      const t = (angles[i][2 - k] * Math.PI) / 180;
-      [d, n] = [add(scale(d, Math.cos(t)), scale(n, Math.sin(t))), add(scale(n, Math.cos(t)), scale(d, -Math.sin(t)))];
-      p = add(p, scale(d, f.lengths[k]));
-      points.push(p);
-    }
-    return points;
-  });
+  return FINGERS.map((f, i) => chain(f, angles[i]));
 }
 
 /** Views: a turn about the hand's long axis, then a tilt toward the viewer (degrees). */
@@ -102,12 +105,44 @@ export function drawHand(angles, view, cls, dx = 0) {
   return svg('g', { class: `hand ${cls}` }, parts.map((p) => p.node));
 }
 
-/** The box (cm) that holds a hand in this view, straight or fully bent. */
-export function extent(view) {
-  const project = projector(view);
-  const poses = [0, 45, 90].map((a) => FINGER_NAMES.map(() => [a, a, a]));
-  const pts = [...PALM, ...poses.flatMap((p) => skeleton(p).flat())].map(project);
-  const xs = pts.map((p) => p[0]);
-  const ys = pts.map((p) => p[1]);
+function boxOf(points) {
+  const xs = points.map((p) => p[0]);
+  const ys = points.map((p) => p[1]);
   return { x0: Math.min(...xs), x1: Math.max(...xs), y0: Math.min(...ys), y1: Math.max(...ys) };
+}
+
+/** The smallest box holding both boxes. */
+export function union(a, b) {
+  return { x0: Math.min(a.x0, b.x0), x1: Math.max(a.x1, b.x1), y0: Math.min(a.y0, b.y0), y1: Math.max(a.y1, b.y1) };
+}
+
+/** The box (cm) of the joints, tips and palm of this hand as drawn in this view. */
+export function bounds(angles, view) {
+  const project = projector(view);
+  return boxOf([...PALM, ...skeleton(angles).flat()].map(project));
+}
+
+/**
+ * The angles (degrees) of each joint the view makes room for up front: a little
+ * beyond what the bundled recordings hold, from overstretched to bent past a right
+ * angle.
+ */
+const ROOM_ANGLES = [-5, 0, 30, 60, 90, 115];
+const extents = new Map();
+
+/**
+ * The box (cm) that holds a hand in this view in every pose of ROOM_ANGLES, each
+ * finger's three joints in every combination. A pose beyond it is made room for by
+ * the caller with bounds().
+ */
+export function extent(view) {
+  if (!extents.has(view)) {
+    const project = projector(view);
+    const pts = PALM.map(project);
+    for (const f of FINGERS) {
+      for (const a of ROOM_ANGLES) for (const b of ROOM_ANGLES) for (const c of ROOM_ANGLES) pts.push(...chain(f, [a, b, c]).map(project));
+    }
+    extents.set(view, boxOf(pts));
+  }
+  return extents.get(view);
 }

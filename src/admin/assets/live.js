@@ -4,7 +4,7 @@
 // angles, the true hand beside the estimate and the running error.
 
 import { api, openStream, path } from './api.js';
-import { FINGER_NAMES, VIEWS, drawHand, extent } from './hand.js';
+import { FINGER_NAMES, VIEWS, bounds, drawHand, extent, union } from './hand.js';
 import { dropZone, errorWords, field, fill, h, messageArea, modeLabel, motionLabel, num, readJson, say, svg, when } from './ui.js';
 
 export const title = 'Live';
@@ -62,6 +62,7 @@ export function mount(root, calibrationArg) {
   let timer = null;
   let frameRequest = null;
   let stepWhenOpen = false;
+  let fitted = { view: null, box: null }; // the picture's box (cm), see render()
 
   // Controls.
   const calField = field('Calibration', { name: 'calibration' }, 'select');
@@ -397,18 +398,30 @@ export function mount(root, calibrationArg) {
   function render() {
     frameRequest = null;
     const view = VIEWS[controls.elements.view.value] ?? VIEWS.palm;
-    const box = extent(view);
+    const estimate = last?.angles ?? FINGER_NAMES.map(() => [0, 0, 0]);
+    // Room for the usual poses, grown to every hand drawn in this view so far: a pose
+    // beyond them widens the picture (and keeps it so) rather than losing a fingertip.
+    let box = union(extent(view), bounds(estimate, view));
+    if (last?.truth) box = union(box, bounds(last.truth, view));
+    if (fitted.view === view) box = union(box, fitted.box);
+    fitted = { view, box };
     const w = box.x1 - box.x0;
     const gap = 2;
+    // Half a finger's stroke and the joints' dots, with some air; below, a line for the
+    // labels.
     const margin = 1;
-    picture.setAttribute('viewBox', `${num(box.x0 - margin, 3)} ${num(box.y0 - margin, 3)} ${num(2 * w + gap + 2 * margin, 3)} ${num(box.y1 - box.y0 + 2 * margin, 3)}`);
-    const rest = FINGER_NAMES.map(() => [0, 0, 0]);
+    const labelLine = 1.2;
+    picture.setAttribute(
+      'viewBox',
+      `${num(box.x0 - margin, 3)} ${num(box.y0 - margin, 3)} ${num(2 * w + gap + 2 * margin, 3)} ${num(box.y1 - box.y0 + 2 * margin + labelLine, 3)}`,
+    );
+    const labelY = box.y1 + margin + 0.8;
     fill(
       picture,
-      drawHand(last?.angles ?? rest, view, last ? 'est' : 'est idle', 0),
+      drawHand(estimate, view, last ? 'est' : 'est idle', 0),
       last?.truth ? drawHand(last.truth, view, 'truth', w + gap) : null,
-      svg('text', { x: box.x0 + w / 2, y: box.y1 + 0.6, 'text-anchor': 'middle', class: 'label' }, 'estimate'),
-      last?.truth ? svg('text', { x: box.x0 + w * 1.5 + gap, y: box.y1 + 0.6, 'text-anchor': 'middle', class: 'label' }, 'true') : null,
+      svg('text', { x: box.x0 + w / 2, y: labelY, 'text-anchor': 'middle', class: 'label' }, 'estimate'),
+      last?.truth ? svg('text', { x: box.x0 + w * 1.5 + gap, y: labelY, 'text-anchor': 'middle', class: 'label' }, 'true') : null,
     );
 
     const where = last?.frame?.motion ? ` · ${motionLabel(last.frame.motion)}, trial ${last.frame.trial}` : '';
