@@ -73,6 +73,53 @@ def page_shot(driver, name):
     shot(driver, name)
 
 
+def outside(box, frame, slack=0.5):
+    """How far (px) a box {left, right, top, bottom} sticks out of a frame, or 0."""
+    return max(0.0, frame["left"] - box["left"], box["right"] - frame["right"], frame["top"] - box["top"], box["bottom"] - frame["bottom"]) - slack
+
+
+def chart_geometry(driver):
+    """The hand-size chart's width, its card's content width, and the screen boxes of
+    the chart and of each of its texts."""
+    return driver.execute_script(
+        """
+        const chart = document.querySelector('svg.chart');
+        const card = chart.closest('.card');
+        const style = getComputedStyle(card);
+        const box = (e) => { const r = e.getBoundingClientRect(); return { left: r.left, right: r.right, top: r.top, bottom: r.bottom }; };
+        return {
+          width: chart.getBoundingClientRect().width,
+          drawnFor: Number(chart.getAttribute('width')),
+          room: Math.floor(chart.parentElement.clientWidth),
+          content: card.clientWidth - parseFloat(style.paddingLeft) - parseFloat(style.paddingRight),
+          chart: box(chart),
+          texts: [...chart.querySelectorAll('text')].map((t) => ({ text: t.textContent, base: !!t.closest('g.base'), ...box(t) })),
+        };
+        """
+    )
+
+
+def redrawn(g):
+    """The width the chart was last drawn for, once that is its room's width; else 0."""
+    return g["drawnFor"] if g["drawnFor"] == g["room"] else 0
+
+
+def assert_chart_fits(driver):
+    g = chart_geometry(driver)
+    assert g["width"] >= 0.9 * g["content"], f"the chart is {g['width']:.0f} px wide in a card {g['content']:.0f} px wide"
+    cut = [(t["text"], round(outside(t, g["chart"]), 1)) for t in g["texts"] if outside(t, g["chart"]) > 0]
+    assert not cut, f"texts cut off by the chart's edge (by px): {cut}"
+    names = [t for t in g["texts"] if t["base"]]
+    assert len(names) >= 2
+    overlapping = [
+        (a["text"], b["text"])
+        for i, a in enumerate(names)
+        for b in names[i + 1:]
+        if min(a["right"], b["right"]) - max(a["left"], b["left"]) > 0.5 and min(a["bottom"], b["bottom"]) - max(a["top"], b["top"]) > 0.5
+    ]
+    assert not overlapping, f"base persons' names drawn over each other: {overlapping}"
+
+
 def hands_geometry(driver):
     """The live picture's screen box and, for every drawn shape of the hands (with half
     its stroke) and every label, how far it sticks out of the picture."""
@@ -327,7 +374,18 @@ def test_hand_size_chart_shows_base_persons_users_and_the_line(server, driver, c
     assert "browser-user" in users
     assert driver.find_elements(By.CSS_SELECTOR, "svg.chart line.fit")
     assert f"{model['a']:.6g}"[:6] in text_of(driver, ".equation")
+    assert_chart_fits(driver)
     page_shot(driver, "hand-size")
+    # Narrower, the chart is drawn again at its card's new width.
+    size = driver.get_window_size()
+    driver.set_window_size(700, size["height"])
+    try:
+        wait(driver, lambda d: redrawn(chart_geometry(d)) < 700, what="the chart to be redrawn narrower")
+        assert_chart_fits(driver)
+    finally:
+        driver.set_window_size(size["width"], size["height"])
+    wait(driver, lambda d: redrawn(chart_geometry(d)) > 700, what="the chart to be redrawn wider")
+    assert_chart_fits(driver)
 
 
 def test_covariance_test_of_two_base_persons(server, driver, console):
