@@ -73,6 +73,78 @@ def page_shot(driver, name):
     shot(driver, name)
 
 
+def outside(box, frame, slack=0.5):
+    """How far (px) a box {left, right, top, bottom} sticks out of a frame, or 0."""
+    return max(0.0, frame["left"] - box["left"], box["right"] - frame["right"], frame["top"] - box["top"], box["bottom"] - frame["bottom"]) - slack
+
+
+def chart_geometry(driver):
+    """The hand-size chart's width, its card's content width, and the screen boxes of
+    the chart and of each of its texts."""
+    return driver.execute_script(
+        """
+        const chart = document.querySelector('svg.chart');
+        const card = chart.closest('.card');
+        const style = getComputedStyle(card);
+        const box = (e) => { const r = e.getBoundingClientRect(); return { left: r.left, right: r.right, top: r.top, bottom: r.bottom }; };
+        return {
+          width: chart.getBoundingClientRect().width,
+          drawnFor: Number(chart.getAttribute('width')),
+          room: Math.floor(chart.parentElement.clientWidth),
+          content: card.clientWidth - parseFloat(style.paddingLeft) - parseFloat(style.paddingRight),
+          chart: box(chart),
+          texts: [...chart.querySelectorAll('text')].map((t) => ({ text: t.textContent, base: !!t.closest('g.base'), ...box(t) })),
+        };
+        """
+    )
+
+
+def redrawn(g):
+    """The width the chart was last drawn for, once that is its room's width; else 0."""
+    return g["drawnFor"] if g["drawnFor"] == g["room"] else 0
+
+
+def assert_chart_fits(driver):
+    g = chart_geometry(driver)
+    assert g["width"] >= 0.9 * g["content"], f"the chart is {g['width']:.0f} px wide in a card {g['content']:.0f} px wide"
+    cut = [(t["text"], round(outside(t, g["chart"]), 1)) for t in g["texts"] if outside(t, g["chart"]) > 0]
+    assert not cut, f"texts cut off by the chart's edge (by px): {cut}"
+    names = [t for t in g["texts"] if t["base"]]
+    assert len(names) >= 2
+    overlapping = [
+        (a["text"], b["text"])
+        for i, a in enumerate(names)
+        for b in names[i + 1:]
+        if min(a["right"], b["right"]) - max(a["left"], b["left"]) > 0.5 and min(a["bottom"], b["bottom"]) - max(a["top"], b["top"]) > 0.5
+    ]
+    assert not overlapping, f"base persons' names drawn over each other: {overlapping}"
+
+
+def hands_geometry(driver):
+    """The live picture's screen box and, for every drawn shape of the hands (with half
+    its stroke) and every label, how far it sticks out of the picture."""
+    return driver.execute_script(
+        """
+        const pic = document.querySelector('svg.hands');
+        const frame = pic.getBoundingClientRect();
+        const out = (r, pad) => Math.max(frame.left - (r.left - pad), (r.right + pad) - frame.right, frame.top - (r.top - pad), (r.bottom + pad) - frame.bottom);
+        const shapes = [...pic.querySelectorAll('g.hand polyline, g.hand polygon, g.hand circle')].map((e) => {
+          const style = getComputedStyle(e);
+          const pad = style.stroke === 'none' ? 0 : (parseFloat(style.strokeWidth) || 0) / 2 * e.getScreenCTM().a;
+          return { what: `${e.closest('g.hand').getAttribute('class')} ${e.closest('[data-finger]')?.dataset.finger ?? e.tagName}`, out: out(e.getBoundingClientRect(), pad) };
+        });
+        const labels = [...pic.querySelectorAll('text')].map((t) => ({ what: t.textContent, out: out(t.getBoundingClientRect(), 0) }));
+        const hands = [...pic.querySelectorAll('g.hand')].map((g) => g.getBoundingClientRect());
+        return {
+          frame: { width: frame.width, height: frame.height },
+          hands: hands.length,
+          drawnHeight: hands.length ? Math.max(...hands.map((r) => r.height)) : 0,
+          cut: [...shapes, ...labels].filter((s) => s.out > 0.5),
+        };
+        """
+    )
+
+
 def mean_abs_error(estimates, truth):
     total = 0.0
     for est, true in zip(estimates, truth):
@@ -241,6 +313,57 @@ def test_create_open_filter_and_delete_calibrations(server, driver, console):
     assert status == 404
 
 
+# Each calibration mode of the server, as it goes on the wire and as the panel labels it.
+MODES = [
+    ("personalized", None, "personalized"),
+    ("adaptive", None, "adaptive"),
+    ("fixed", "synthetic-17.1", "fixed: synthetic-17.1"),
+]
+
+
+@pytest.mark.parametrize("mode, base_person, label", MODES, ids=[m[0] for m in MODES])
+def test_each_mode_is_created_from_the_form_and_labelled_alike_everywhere(server, driver, console, mode, base_person, label):
+    user = f"browser-mode-{mode}"
+    for c in server.ok("GET", f"/v1/calibrations?user={user}")["calibrations"]:
+        server.ok("DELETE", f"/v1/calibrations/{c['id']}")
+    go(driver, server, "calibrations")
+    driver.refresh()  # a fresh form, not the one an earlier test filled in
+    form = wait(driver, lambda d: d.find_elements(By.CSS_SELECTOR, 'form[aria-labelledby="cal-new-title"]'), what="the form")[0]
+    form.find_element(By.NAME, "user").send_keys(user)
+    modes = Select(form.find_element(By.NAME, "mode"))
+    assert [o.get_attribute("value") for o in modes.options] == [m[0] for m in MODES]
+    modes.select_by_value(mode)
+    fixed = form.find_element(By.NAME, "fixed")
+    assert fixed.is_enabled() == (base_person is not None), "the base person is asked for the fixed mode only"
+    want = mode
+    if base_person:
+        bp = next(p for p in server.ok("GET", "/v1/base-persons")["base_persons"] if p["name"] == base_person)
+        wait(driver, lambda d: [o for o in Select(fixed).options if o.get_attribute("value") == bp["id"]], what="the base persons")
+        Select(fixed).select_by_value(bp["id"])
+        want = {"fixed": bp["id"]}
+    css(driver, "#cal-file").send_keys(str(PROFILES / "user-19.1.recording.json"))
+    wait(driver, lambda d: d.find_element(By.NAME, "fist").get_attribute("value").startswith("[["), what="the fist")
+    form.find_element(By.XPATH, ".//button[text()='Create calibration']").click()
+    wait(driver, lambda d: user in d.find_element(By.CSS_SELECTOR, "#calibration-detail h2").text, timeout=30, what="the new calibration")
+    stored = server.ok("GET", f"/v1/calibrations?user={user}")["calibrations"]
+    assert len(stored) == 1 and stored[0]["mode"] == want, stored
+    cal_id = stored[0]["id"]
+
+    # The detail...
+    shown = css(driver, "#calibration-detail").find_element(By.XPATH, ".//dt[text()='Mode']/following-sibling::dd[1]").text
+    assert shown == label, shown
+    # ...the list...
+    headers = [th.text.strip(" ▲▼") for th in driver.find_elements(By.CSS_SELECTOR, "table.data thead th")]
+    row = wait(driver, lambda d: d.find_elements(By.CSS_SELECTOR, f'tr[data-id="{cal_id}"]'), what="the row")[0]
+    cell = row.find_elements(By.TAG_NAME, "td")[headers.index("Mode")].text
+    assert cell == label, (headers, cell)
+    # ...and the live view's choice of calibration.
+    go(driver, server, f"live/{cal_id}")
+    calibration = wait(driver, lambda d: [o for o in Select(d.find_element(By.NAME, "calibration")).options if o.get_attribute("value") == cal_id], what="the calibrations")[0]
+    assert calibration.is_selected()
+    assert calibration.text.split(" · ")[2] == label, calibration.text
+
+
 def test_hand_size_chart_shows_base_persons_users_and_the_line(server, driver, console):
     go(driver, server, "hand-size")
     wait(driver, lambda d: d.find_elements(By.CSS_SELECTOR, "svg.chart g.base"), what="the chart")
@@ -251,7 +374,18 @@ def test_hand_size_chart_shows_base_persons_users_and_the_line(server, driver, c
     assert "browser-user" in users
     assert driver.find_elements(By.CSS_SELECTOR, "svg.chart line.fit")
     assert f"{model['a']:.6g}"[:6] in text_of(driver, ".equation")
+    assert_chart_fits(driver)
     page_shot(driver, "hand-size")
+    # Narrower, the chart is drawn again at its card's new width.
+    size = driver.get_window_size()
+    driver.set_window_size(700, size["height"])
+    try:
+        wait(driver, lambda d: redrawn(chart_geometry(d)) < 700, what="the chart to be redrawn narrower")
+        assert_chart_fits(driver)
+    finally:
+        driver.set_window_size(size["width"], size["height"])
+    wait(driver, lambda d: redrawn(chart_geometry(d)) > 700, what="the chart to be redrawn wider")
+    assert_chart_fits(driver)
 
 
 def test_covariance_test_of_two_base_persons(server, driver, console):
@@ -344,12 +478,55 @@ def test_live_view_streams_a_bundled_recording(server, driver, console):
     )["estimates"]
     if max(abs(a - b) for a, b in zip(previous["angles"][1], step_estimate["angles"][1])) > 0.5:
         assert points(driver, finger) != before
+    g = hands_geometry(driver)
+    assert g["hands"] == 2 and not g["cut"], g
     driver.find_element(By.CSS_SELECTOR, ".live details summary").click()
     index_row = driver.find_elements(By.CSS_SELECTOR, "#live-angles tbody tr")[1].text
     assert " ".join(f"{a:.2f}" for a in step_estimate["angles"][1]) in index_row, index_row
     page_shot(driver, "live")
     driver.find_element(By.ID, "live-stop").click()
     wait(driver, lambda d: status.get_attribute("data-state") == "idle", what="the stop")
+
+
+def test_live_view_keeps_the_whole_hand_in_the_picture(server, driver, console, tmp_path):
+    # True angles the bundled recordings reach and beyond: a knuckle bent with the rest
+    # of the finger straight (fingertips farthest from the palm), overstretched fingers,
+    # a hand bent past what it can; sensor values from a real recording and far outside
+    # it, so that the estimates go to the ends too.
+    real = [f["s"] for f in recording(LIVE_RECORDING)["motions"]["tripod"][0][::40]]
+    poses = [
+        [[0, 0, 90]] * 5,
+        [[0, 0, 115]] * 5,
+        [[-15, -15, -15]] * 5,
+        [[0, 120, 0]] * 5,
+        [[150, 150, 150]] * 5,
+        [[-5, 60, 0]] + [[0, 0, 100]] * 4,
+    ]
+    sensors = real[:3] + [[-60.0] * 5, [330.0] * 5, [0.0, 330.0, -60.0, 330.0, 0.0]]
+    frames = [{"s": s, "angles": a} for s, a in zip(sensors, poses)]
+    path = tmp_path / "extreme.recording.json"
+    path.write_text(json.dumps({"name": "extreme poses", "hand_size_cm": 19.0, "motions": {"standard": [frames]}}))
+    cal = server.ok("GET", "/v1/calibrations?user=browser-user")["calibrations"][0]
+
+    go(driver, server, f"live/{cal['id']}")
+    wait(driver, lambda d: Select(d.find_element(By.NAME, "calibration")).first_selected_option.get_attribute("value") == cal["id"], what="the calibration")
+    css(driver, "#live-file").send_keys(str(path))
+    wait(driver, lambda d: "“extreme poses”" in text_of(d, "#live-source"), what="the file")
+    status = css(driver, "#live-status")
+    views = [o.get_attribute("value") for o in Select(driver.find_element(By.NAME, "view")).options]
+    assert len(views) >= 2
+    for n in range(1, len(frames) + 1):
+        driver.find_element(By.ID, "live-step").click()
+        wait(driver, lambda d: status.get_attribute("data-answered") == str(n), timeout=30, what=f"answer {n}")
+        for view in views:
+            Select(driver.find_element(By.NAME, "view")).select_by_value(view)
+            g = hands_geometry(driver)
+            assert g["hands"] == 2, g
+            assert not g["cut"], f"frame {n}, view {view}: cut off by the picture's edge (px): {g['cut']}"
+            # Room is made by fitting the picture, not by drawing a tiny hand.
+            assert g["drawnHeight"] >= 0.4 * g["frame"]["height"], (n, view, g)
+    assert status.get_attribute("data-state") == "finished"
+    Select(driver.find_element(By.NAME, "view")).select_by_value(views[0])
 
 
 def test_sessions_page_shows_live_sessions_as_they_come_and_go(server, driver, console):
