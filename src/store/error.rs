@@ -51,6 +51,12 @@ impl Unavailable {
 pub enum StoreError {
     #[error("database URL {url:?} is not understood: it must begin with sqlite: or postgres://")]
     Url { url: String },
+    /// SQLite creates a missing database file but not its folder, and says only
+    /// "unable to open database file" then.
+    #[error(
+        "cannot open {what}: the database folder {folder} does not exist (handfit creates the database file, not folders)"
+    )]
+    NoFolder { what: String, folder: String },
     /// `what` names the database without secrets, e.g. `database file /var/lib/x.db`.
     #[error("cannot open {what}")]
     Open {

@@ -62,6 +62,14 @@ impl SqliteBackend {
         })?;
         let file = base.get_filename().to_path_buf();
         let what = format!("database file {}", file.display());
+        if let Some(folder) = file.parent().filter(|f| !f.as_os_str().is_empty())
+            && matches!(folder.try_exists(), Ok(false))
+        {
+            return Err(StoreError::NoFolder {
+                what,
+                folder: folder.display().to_string(),
+            });
+        }
         let open_err = |source| StoreError::Open {
             what: what.clone(),
             source,

@@ -19,5 +19,6 @@ mod readme;
 mod reconnect;
 mod shared_db;
 mod sim;
+mod startup;
 mod store;
 mod ws;

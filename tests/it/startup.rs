@@ -1,0 +1,64 @@
+//! What a new user is told when something is wrong: `handfit serve` refusing to start
+//! (a database folder that is not there).
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Standard error of `handfit serve` with these flags, run in `dir`, which must fail
+/// to start. One that starts all the same is stopped (and the test failed) after a
+/// minute rather than left serving.
+fn refused_start(dir: &std::path::Path, args: &[&str]) -> String {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_handfit"))
+        .args(["serve", "--admin-token", "t", "--no-default-profiles"])
+        .args(args)
+        .env_remove("HANDFIT_ADDR")
+        .env_remove("HANDFIT_DATABASE_URL")
+        .env("RUST_LOG", "warn")
+        .current_dir(dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while child.try_wait().unwrap().is_none() {
+        if Instant::now() > deadline {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            panic!("handfit serve {args:?} started");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success(), "{args:?}: {stderr}");
+    stderr
+}
+
+/// `--database-url URL` on a free port.
+fn with_database(url: &str) -> [&str; 4] {
+    ["--addr", "127.0.0.1:0", "--database-url", url]
+}
+
+#[test]
+fn a_database_in_a_missing_folder_names_the_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let absolute = dir.path().join("nonexistent/dir");
+    let url = format!("sqlite://{}/x.db", absolute.display());
+    let stderr = refused_start(dir.path(), &with_database(&url));
+    assert!(
+        stderr.contains(&format!(
+            "the database folder {} does not exist",
+            absolute.display()
+        )),
+        "{stderr}"
+    );
+    assert!(stderr.contains("not folders"), "{stderr}");
+
+    let stderr = refused_start(dir.path(), &with_database("sqlite://no/such/dir/x.db"));
+    assert!(
+        stderr.contains("the database folder no/such/dir does not exist"),
+        "{stderr}"
+    );
+    // Nothing was made on the way.
+    assert!(!dir.path().join("no").exists());
+}
