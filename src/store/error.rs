@@ -49,7 +49,9 @@ impl Unavailable {
 /// are faults of the database or its contents.
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
-    #[error("database URL {url:?} is not understood: it must begin with sqlite: or postgres://")]
+    #[error(
+        "database URL {url:?} is not understood: give sqlite://relative.db, sqlite:///absolute.db or postgres://USER:PASSWORD@HOST/DB"
+    )]
     Url { url: String },
     /// SQLite creates a missing database file but not its folder, and says only
     /// "unable to open database file" then.

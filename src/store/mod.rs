@@ -221,10 +221,13 @@ impl Store {
         } else if url.starts_with("postgres://") || url.starts_with("postgresql://") {
             Backend::Postgres(postgres::PgBackend::open(url).await?)
         } else {
-            // Only the scheme: the rest may hold a password.
-            let scheme = url.split(':').next().unwrap_or_default();
+            // Only the scheme: the rest may hold a password. Text without one (a plain
+            // path) has none to hide.
             return Err(StoreError::Url {
-                url: format!("{scheme}:..."),
+                url: match url.split_once(':') {
+                    Some((scheme, _)) => format!("{scheme}:..."),
+                    None => url.to_string(),
+                },
             });
         };
         let store = Store {

@@ -1,5 +1,5 @@
 //! What a new user is told when something is wrong: `handfit serve` refusing to start
-//! (a database folder that is not there).
+//! (a database folder that is not there, a database URL without its scheme).
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -61,4 +61,28 @@ fn a_database_in_a_missing_folder_names_the_folder() {
     );
     // Nothing was made on the way.
     assert!(!dir.path().join("no").exists());
+}
+
+#[test]
+fn a_database_path_without_a_scheme_is_echoed_whole_with_the_forms_taken() {
+    let dir = tempfile::tempdir().unwrap();
+    for path in ["handfit.db", "/tmp/x.db"] {
+        let stderr = refused_start(dir.path(), &with_database(path));
+        assert!(
+            stderr.contains(&format!("database URL {path:?} is not understood")),
+            "{stderr}"
+        );
+        assert!(!stderr.contains(":..."), "{stderr}");
+        for form in [
+            "sqlite://relative.db",
+            "sqlite:///absolute.db",
+            "postgres://",
+        ] {
+            assert!(stderr.contains(form), "{form}: {stderr}");
+        }
+    }
+    // A URL of another scheme still shows only its scheme: the rest may be a password.
+    let stderr = refused_start(dir.path(), &with_database("mysql://u:secret@h/db"));
+    assert!(stderr.contains("\"mysql:...\""), "{stderr}");
+    assert!(!stderr.contains("secret"), "{stderr}");
 }
