@@ -1,6 +1,6 @@
 //! Server configuration: every default, written once ([`defaults`]), the validated
 //! [`Config`] shared read-only by the server, and browser origins in canonical form.
-use std::net::SocketAddr;
+use std::net::{Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -114,6 +114,11 @@ pub enum ConfigError {
         "allowed origin {0:?} is not an origin like https://admin.example.com (scheme http or https, host, optional port; no path)"
     )]
     BadOrigin(String),
+    #[error(
+        "expected an IP address and port such as {} (0.0.0.0:PORT listens on every interface), or localhost:PORT",
+        defaults::ADDR
+    )]
+    BadAddr,
     #[error("--max-sessions must be at least 1")]
     NoSessions,
     #[error("--body-limit must be at least {} bytes", defaults::MIN_BODY_LIMIT)]
@@ -198,6 +203,24 @@ impl Config {
             return Err(ConfigError::InflightBelowBodyLimit);
         }
         Ok(())
+    }
+}
+
+/// The address to listen on (`--addr`): an IP address and port, or `localhost:PORT`,
+/// taken as the IPv4 loopback that the default address and the tools' default URL
+/// use. Other host names are refused rather than resolved: a listening address names
+/// an interface, and a name with several addresses would pick one of them silently.
+pub fn parse_addr(text: &str) -> Result<SocketAddr, ConfigError> {
+    let text = text.trim();
+    if let Ok(addr) = text.parse() {
+        return Ok(addr);
+    }
+    match text.rsplit_once(':') {
+        Some((host, port)) if host.eq_ignore_ascii_case("localhost") => port
+            .parse()
+            .map(|port| SocketAddr::from((Ipv4Addr::LOCALHOST, port)))
+            .map_err(|_| ConfigError::BadAddr),
+        _ => Err(ConfigError::BadAddr),
     }
 }
 
@@ -310,6 +333,22 @@ mod tests {
             "https://h?x",
         ] {
             assert!(Origin::parse(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn addresses_are_ip_addresses_or_localhost() {
+        assert_eq!(
+            parse_addr(defaults::ADDR).unwrap().to_string(),
+            defaults::ADDR
+        );
+        assert_eq!(parse_addr("[::1]:80").unwrap().to_string(), "[::1]:80");
+        assert_eq!(
+            parse_addr("LocalHost:8081").unwrap(),
+            SocketAddr::from((Ipv4Addr::LOCALHOST, 8081))
+        );
+        for bad in ["localhost", "localhost:99999", "example.com:80", "8080", ""] {
+            assert_eq!(parse_addr(bad), Err(ConfigError::BadAddr), "{bad}");
         }
     }
 

@@ -7,8 +7,8 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct ServeArgs {
-    /// Address to listen on.
-    #[arg(long, env = "HANDFIT_ADDR", default_value = defaults::ADDR)]
+    /// Address to listen on: an IP address and port, or `localhost:PORT`.
+    #[arg(long, env = "HANDFIT_ADDR", default_value = defaults::ADDR, value_parser = crate::config::parse_addr)]
     pub addr: SocketAddr,
     /// The database: `sqlite://FILE` (created and migrated when missing) or
     /// `postgres://USER:PASSWORD@HOST:PORT/DB` (migrated; for several servers on one

@@ -1,6 +1,8 @@
 //! What a new user is told when something is wrong: `handfit serve` refusing to start
-//! (a database folder that is not there, a database URL without its scheme).
+//! (a database folder that is not there, a database URL without its scheme, a host
+//! name for an address).
 
+use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -85,4 +87,35 @@ fn a_database_path_without_a_scheme_is_echoed_whole_with_the_forms_taken() {
     let stderr = refused_start(dir.path(), &with_database("mysql://u:secret@h/db"));
     assert!(stderr.contains("\"mysql:...\""), "{stderr}");
     assert!(!stderr.contains("secret"), "{stderr}");
+}
+
+#[test]
+fn localhost_is_the_loopback_and_other_host_names_get_a_hint() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = format!("sqlite://{}", dir.path().join("x.db").display());
+    let mut child = Command::new(env!("CARGO_BIN_EXE_handfit"))
+        .args(["serve", "--admin-token", "t", "--no-default-profiles"])
+        .args(["--addr", "localhost:0", "--database-url", &db])
+        .env_remove("HANDFIT_ADDR")
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        line.starts_with("handfit listening on http://127.0.0.1:"),
+        "{line:?}"
+    );
+
+    let stderr = refused_start(dir.path(), &["--addr", "example.invalid:8080"]);
+    assert!(
+        stderr.contains("expected an IP address and port such as 127.0.0.1:8080"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("localhost:PORT"), "{stderr}");
 }
