@@ -54,11 +54,43 @@ pub mod sensors_vec {
         rows.serialize(ser)
     }
 
+    /// One frame of the list. Anything but a list is refused in words that show the
+    /// usual mistake, a single frame sent bare (`[s1, ...]` for `[[s1, ...]]`).
+    struct Row(Vec<f64>);
+
+    impl<'de> Deserialize<'de> for Row {
+        fn deserialize<D: Deserializer<'de>>(de: D) -> Result<Row, D::Error> {
+            struct Frame;
+            impl<'de> serde::de::Visitor<'de> for Frame {
+                type Value = Vec<f64>;
+
+                fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                    f.write_str(
+                        "a frame, a list of 5 numbers: `fist` and `frames` are lists of \
+                         frames, so a single frame is written [[s1, s2, s3, s4, s5]]",
+                    )
+                }
+
+                fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                    self,
+                    mut seq: A,
+                ) -> Result<Vec<f64>, A::Error> {
+                    let mut v = Vec::new();
+                    while let Some(x) = seq.next_element()? {
+                        v.push(x);
+                    }
+                    Ok(v)
+                }
+            }
+            de.deserialize_seq(Frame).map(Row)
+        }
+    }
+
     pub fn deserialize<'de, D: Deserializer<'de>>(de: D) -> Result<Vec<Sensors>, D::Error> {
-        let rows = Vec::<Vec<f64>>::deserialize(de)?;
+        let rows = Vec::<Row>::deserialize(de)?;
         rows.into_iter()
             .enumerate()
-            .map(|(i, r)| {
+            .map(|(i, Row(r))| {
                 let what = format!("sensor vector {i}");
                 let r = exact(&what, r, 5)?;
                 finite(&what, "sensor", &r)?;

@@ -1,7 +1,8 @@
 //! What a new user is told when something is wrong: `handfit serve` refusing to start
 //! (a database folder that is not there, a database URL without its scheme, a host
-//! name for an address).
+//! name for an address), and a calibration request whose fist is one bare frame.
 
+use crate::common::{TestServer, expect_problem};
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -118,4 +119,35 @@ fn localhost_is_the_loopback_and_other_host_names_get_a_hint() {
         "{stderr}"
     );
     assert!(stderr.contains("localhost:PORT"), "{stderr}");
+}
+
+#[tokio::test]
+async fn a_fist_of_one_bare_frame_is_told_to_wrap_it() {
+    let server = TestServer::start();
+    let resp = server
+        .post("/v1/calibrations")
+        .json(&serde_json::json!({ "user": "u", "fist": [150.0, 160.0, 170.0, 180.0, 190.0] }))
+        .send()
+        .await
+        .unwrap();
+    let p = expect_problem(resp, 400, "invalid_input").await;
+    let detail = p["detail"].as_str().unwrap();
+    assert!(detail.contains("a list of 5 numbers"), "{detail}");
+    assert!(detail.contains("`fist`"), "{detail}");
+    assert!(detail.contains("[[s1, s2, s3, s4, s5]]"), "{detail}");
+    assert!(!detail.contains("expected a sequence"), "{detail}");
+
+    // A frame of the wrong length is still told so, as before.
+    let resp = server
+        .post("/v1/calibrations")
+        .json(&serde_json::json!({ "user": "u", "fist": [[150.0, 160.0, 170.0, 180.0]] }))
+        .send()
+        .await
+        .unwrap();
+    let p = expect_problem(resp, 400, "invalid_input").await;
+    let detail = p["detail"].as_str().unwrap();
+    assert!(
+        detail.contains("sensor vector 0: expected 5 values, got 4"),
+        "{detail}"
+    );
 }
