@@ -31,11 +31,20 @@ pub enum ClientError {
         #[source]
         source: reqwest::Error,
     },
-    #[error("{what}: the server answered {status}: {body}")]
+    /// An error answer to a request; `problem` as [`problem_text`] puts it.
+    #[error("{what}: the server answered {status} {problem}")]
     Status {
         what: String,
         status: u16,
-        body: String,
+        problem: String,
+    },
+    /// An error answer to the upgrade (401, 403, 404: no such calibration, 503), before
+    /// any frame was sent; `problem` as [`problem_text`] puts it.
+    #[error("the server refused the stream {url}: {status} {problem}")]
+    Refused {
+        url: String,
+        status: u16,
+        problem: String,
     },
     #[error("{0}")]
     Other(String),
@@ -97,7 +106,17 @@ impl Endpoint {
             .write_buffer_size(0);
         let (ws, _) = tokio_tungstenite::connect_async_with_config(req, Some(config), true)
             .await
-            .map_err(connect_err)?;
+            .map_err(|e| match e {
+                tokio_tungstenite::tungstenite::Error::Http(resp) => {
+                    let status = resp.status().as_u16();
+                    ClientError::Refused {
+                        url: url.clone(),
+                        status,
+                        problem: problem_text(status, resp.body().as_deref().unwrap_or(&[])),
+                    }
+                }
+                e => connect_err(e),
+            })?;
         Ok(ws)
     }
 
@@ -132,7 +151,7 @@ impl Endpoint {
             return Err(ClientError::Status {
                 what: what.to_string(),
                 status: status.as_u16(),
-                body: text,
+                problem: problem_text(status.as_u16(), text.as_bytes()),
             });
         }
         Ok(text)
@@ -180,6 +199,34 @@ impl Endpoint {
             ))
         })?;
         Ok((rss, metric(&text, "handfit_sessions_open")))
+    }
+}
+
+/// Longest piece of an error answer that is not a problem, repeated in a message.
+const ANSWER_SHOWN: usize = 200;
+
+/// The body of an error answer for people: `not_found: no calibration "x"` from the
+/// server's problem+json (its `code` and `detail`), else the body as it came (cut to
+/// [`ANSWER_SHOWN`] characters), else the status's reason (`Not Found`).
+pub fn problem_text(status: u16, body: &[u8]) -> String {
+    #[derive(Deserialize)]
+    struct Problem {
+        code: String,
+        detail: String,
+    }
+    if let Ok(p) = serde_json::from_slice::<Problem>(body) {
+        return format!("{}: {}", p.code, p.detail);
+    }
+    let text = String::from_utf8_lossy(body);
+    let text = text.trim();
+    match text.char_indices().nth(ANSWER_SHOWN) {
+        _ if text.is_empty() => reqwest::StatusCode::from_u16(status)
+            .ok()
+            .and_then(|s| s.canonical_reason())
+            .unwrap_or_default()
+            .to_string(),
+        None => text.to_string(),
+        Some((cut, _)) => format!("{}…", &text[..cut]),
     }
 }
 
@@ -252,6 +299,20 @@ mod tests {
         assert_eq!(e.ws, "ws://h:1");
         assert!(Endpoint::parse("127.0.0.1:8080", None).is_err());
         assert!(Endpoint::parse("http://", None).is_err());
+    }
+
+    #[test]
+    fn error_answers_show_the_servers_problem() {
+        let not_found = 404;
+        let body = br#"{"type":"urn:handfit:problem:not_found","title":"Not found","status":404,"detail":"no calibration \"x\"","code":"not_found"}"#;
+        assert_eq!(
+            problem_text(not_found, body),
+            r#"not_found: no calibration "x""#
+        );
+        assert_eq!(problem_text(not_found, b""), "Not Found");
+        assert_eq!(problem_text(not_found, b" gone \n"), "gone");
+        let long = "x".repeat(ANSWER_SHOWN + 1);
+        assert!(problem_text(not_found, long.as_bytes()).ends_with("x…"));
     }
 
     #[test]

@@ -56,14 +56,11 @@ impl Default for Backoff {
 /// change by trying again.
 pub fn worth_retrying(e: &ClientError) -> bool {
     match e {
-        ClientError::Connect { source, .. } => match source.as_ref() {
-            tungstenite::Error::Http(resp) => {
-                let s = resp.status().as_u16();
-                s >= 500 || s == 408 || s == 429
-            }
-            tungstenite::Error::Url(_) | tungstenite::Error::HttpFormat(_) => false,
-            _ => true,
-        },
+        ClientError::Refused { status: s, .. } => *s >= 500 || *s == 408 || *s == 429,
+        ClientError::Connect { source, .. } => !matches!(
+            source.as_ref(),
+            tungstenite::Error::Url(_) | tungstenite::Error::HttpFormat(_)
+        ),
         _ => false,
     }
 }
@@ -278,13 +275,10 @@ mod tests {
     use super::*;
 
     fn http_refusal(status: u16) -> ClientError {
-        let resp = tungstenite::http::Response::builder()
-            .status(status)
-            .body(None)
-            .unwrap();
-        ClientError::Connect {
+        ClientError::Refused {
             url: "ws://h/x".into(),
-            source: Box::new(tungstenite::Error::Http(Box::new(resp))),
+            status,
+            problem: "refused".into(),
         }
     }
 

@@ -1,6 +1,7 @@
 //! What a new user is told when something is wrong: `handfit serve` refusing to start
 //! (a database folder that is not there, a database URL without its scheme, a host
-//! name for an address), and a calibration request whose fist is one bare frame.
+//! name for an address), a calibration request whose fist is one bare frame, and
+//! `handfit replay` against a calibration that does not exist.
 
 use crate::common::{TestServer, expect_problem};
 use std::io::{BufRead, BufReader};
@@ -149,5 +150,43 @@ async fn a_fist_of_one_bare_frame_is_told_to_wrap_it() {
     assert!(
         detail.contains("sensor vector 0: expected 5 values, got 4"),
         "{detail}"
+    );
+}
+
+/// `handfit replay` against `server` with these arguments, its output piped.
+fn replay(server: &TestServer, args: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_handfit"))
+        .arg("replay")
+        .args(args)
+        .args(["--url", &server.url])
+        .env_remove("HANDFIT_CLIENT_TOKEN")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn replay_to_a_missing_calibration_says_what_the_server_said() {
+    let server = TestServer::start();
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("frames.csv");
+    std::fs::write(&csv, "1,2,3,4,5\n6,7,8,9,10\n").unwrap();
+    let out = replay(
+        &server,
+        &[
+            "--calibration",
+            "no-such-calibration",
+            csv.to_str().unwrap(),
+        ],
+    )
+    .wait_with_output()
+    .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(stderr.contains("the server refused the stream"), "{stderr}");
+    assert!(
+        stderr.contains("404 not_found: no calibration with id no-such-calibration"),
+        "{stderr}"
     );
 }
