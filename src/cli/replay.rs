@@ -110,8 +110,15 @@ pub async fn run(args: ReplayArgs) -> Result<(), CliError> {
             let http = reqwest::Client::builder()
                 .timeout(Duration::from_secs(30))
                 .build()?;
-            endpoint.delete_calibration(&http, &calibration).await?;
-            eprintln!("deleted calibration {calibration} (--keep-calibration keeps it)");
+            match endpoint.delete_calibration(&http, &calibration).await {
+                Ok(()) => {
+                    eprintln!("deleted calibration {calibration} (--keep-calibration keeps it)")
+                }
+                // The replay's own error (a server that stopped, say) is the one to
+                // show; that the clean-up failed too is a consequence.
+                Err(e) if result.is_err() => eprintln!("{e}"),
+                Err(e) => return Err(e.into()),
+            }
         }
         result
     } else {
@@ -152,14 +159,14 @@ async fn replay(
     let mut errors = vec![(0.0, 0usize); segments.len()];
     let mut answered = 0usize;
     let mut refused = 0usize;
-    let mut interruptions = Vec::new();
+    let mut run = Run::default();
     let streamed = stream(
         endpoint,
         calibration,
         &frames,
         args,
         &bar,
-        &mut interruptions,
+        &mut run,
         |seq, a| {
             let (si, fi) = owner[seq as usize];
             let seg = &segments[si];
@@ -191,16 +198,28 @@ async fn replay(
     .await;
     out.flush()?;
     bar.finish_and_clear();
-    let lost: u64 = interruptions.iter().map(|i| i.lost_in_flight).sum();
+    // A stream refused at the start (no such calibration, a bad token) sent nothing:
+    // the error says what the server said, and there is nothing to sum up.
+    if !run.opened {
+        return streamed;
+    }
+    let lost: u64 = run.interruptions.iter().map(|i| i.lost_in_flight).sum();
     eprintln!(
-        "{total} frames streamed to calibration {calibration}: {answered} answered, \
-         {refused} refused, {lost} lost in flight"
+        "{} frames streamed to calibration {calibration}: {answered} answered, \
+         {refused} refused, {lost} lost in flight",
+        run.sent
     );
-    for i in &interruptions {
+    if run.sent < total as u64 {
+        eprintln!(
+            "{} of {total} frames were not sent",
+            total as u64 - run.sent
+        );
+    }
+    for i in &run.interruptions {
         eprintln!("{}", i.describe());
     }
     if args.reconnect {
-        eprintln!("{}", Summary::of(&interruptions).describe());
+        eprintln!("{}", Summary::of(&run.interruptions).describe());
     }
     streamed?;
     if errors.iter().any(|e| e.1 > 0) {
@@ -287,21 +306,34 @@ async fn next_tick(pace: &mut Option<tokio::time::Interval>) {
     }
 }
 
+/// What a stream did, for the summary, also when it failed part-way.
+#[derive(Debug, Default)]
+struct Run {
+    /// Whether the first session opened (it is refused before any frame otherwise).
+    opened: bool,
+    /// Frames sent, over all sessions: seq `0..sent`.
+    sent: u64,
+    /// Every drop of a session, and what followed it.
+    interruptions: Vec<Interruption>,
+}
+
 /// Streams `frames` (seq = index) with at most `--window` unanswered, at `--rate` when
 /// given; answers come back in order and go to `on_answer`. With `--reconnect`, a
-/// session that drops is replaced and the frames go on from the next one not sent;
-/// each drop is added to `interruptions`.
+/// session that drops is replaced and the frames go on from the next one not sent.
+/// Each drop is added to `run`, with or without `--reconnect`, so that the frames it
+/// left unanswered are counted.
 async fn stream(
     endpoint: &Endpoint,
     calibration: &str,
     frames: &[Sensors],
     args: &ReplayArgs,
     bar: &indicatif::ProgressBar,
-    interruptions: &mut Vec<Interruption>,
+    run: &mut Run,
     mut on_answer: impl FnMut(u64, &ServerFrame) -> Result<(), CliError>,
 ) -> Result<(), CliError> {
     let start = Instant::now();
     let mut ws = open(endpoint, calibration, args.estimator).await?;
+    run.opened = true;
     let n = frames.len() as u64;
     let window = args.window.max(1) as u64;
     let mut pace = args.rate.map(|r| {
@@ -321,6 +353,7 @@ async fn stream(
         let mut take = |next: &mut u64| {
             protocol::write_client_frame(&mut buf, *next, &frames[*next as usize], None);
             *next += 1;
+            run.sent = *next;
             Message::text(String::from_utf8(buf.clone()).expect("serde_json writes UTF-8"))
         };
         let dropped: Option<String> = if can_send && pace.is_none() {
@@ -340,7 +373,7 @@ async fn stream(
                         }
                         let now = Instant::now();
                         if let Some((i, before)) = waiting.take() {
-                            interruptions[i].gap_ms = Some((now - before).as_secs_f64() * 1000.0);
+                            run.interruptions[i].gap_ms = Some((now - before).as_secs_f64() * 1000.0);
                         }
                         last_answer = now;
                         on_answer(expected, &a)?;
@@ -362,15 +395,21 @@ async fn stream(
             }
         };
         let Some(cause) = dropped else { continue };
-        if !args.reconnect {
-            return Err(cause.into());
-        }
         // A frame whose send failed may or may not have left: it counts as in flight.
         let mut event = Interruption::new(0, cause, start, expected, next);
         bar.inc(event.lost_in_flight);
         expected = next;
+        if !args.reconnect {
+            let e = format!(
+                "{}; {} frames were sent without an answer (--reconnect opens a new session and goes on)",
+                event.cause, event.lost_in_flight
+            );
+            event.failed = Some("--reconnect was not given".into());
+            run.interruptions.push(event);
+            return Err(e.into());
+        }
         if expected >= n {
-            interruptions.push(event);
+            run.interruptions.push(event);
             break;
         }
         let dropped_at = Instant::now();
@@ -388,16 +427,16 @@ async fn stream(
                 event.attempts = attempts;
                 event.reopen_ms = Some((now - dropped_at).as_secs_f64() * 1000.0);
                 ws = new;
-                waiting = Some((interruptions.len(), last_answer));
+                waiting = Some((run.interruptions.len(), last_answer));
                 last_answer = now;
-                interruptions.push(event);
+                run.interruptions.push(event);
                 if let Some(p) = pace.as_mut() {
                     p.reset();
                 }
             }
             Err(e) => {
                 event.failed = Some(e.to_string());
-                interruptions.push(event);
+                run.interruptions.push(event);
                 return Err(format!("the stream dropped and no new session opened: {e}").into());
             }
         }

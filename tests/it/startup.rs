@@ -1,7 +1,7 @@
 //! What a new user is told when something is wrong: `handfit serve` refusing to start
 //! (a database folder that is not there, a database URL without its scheme, a host
 //! name for an address), a calibration request whose fist is one bare frame, and
-//! `handfit replay` against a calibration that does not exist.
+//! `handfit replay` against a calibration that does not exist or a server that stops.
 
 use crate::common::{TestServer, expect_problem};
 use std::io::{BufRead, BufReader};
@@ -187,6 +187,64 @@ fn replay_to_a_missing_calibration_says_what_the_server_said() {
     assert!(stderr.contains("the server refused the stream"), "{stderr}");
     assert!(
         stderr.contains("404 not_found: no calibration with id no-such-calibration"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("frames streamed"), "{stderr}");
+}
+
+/// The numbers of replay's summary line, `N frames streamed to calibration ID: A
+/// answered, R refused, L lost in flight`: (N, A, L).
+fn summary(stderr: &str) -> (u64, u64, u64) {
+    let line = stderr
+        .lines()
+        .find(|l| l.contains(" frames streamed to calibration "))
+        .unwrap_or_else(|| panic!("no summary: {stderr}"));
+    let numbers: Vec<u64> = line
+        .split(|c: char| !c.is_ascii_digit())
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    let n = numbers.len();
+    (numbers[0], numbers[n - 3], numbers[n - 1])
+}
+
+#[test]
+fn replay_through_a_server_shutdown_reports_the_close_and_the_frames_unanswered() {
+    let Some(mut server) = TestServer::start_local_only(
+        "stops the server during a replay (and needs the bundled base persons)",
+        &[],
+        &[],
+    ) else {
+        return;
+    };
+    // Some 1300 frames at 50 Hz: the server is stopped once the first answer is out,
+    // long before the last frame is due.
+    let mut child = replay(&server, &["--simulate", "--trials", "4", "--rate", "50"]);
+    let mut stdout = BufReader::new(child.stdout.take().unwrap());
+    let mut first = String::new();
+    stdout.read_line(&mut first).unwrap();
+    assert!(first.contains("\"seq\":0"), "{first:?}");
+    server.terminate();
+    let answers = 1 + stdout.lines().count() as u64;
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    // The run's error is the close, not the failed clean-up that followed it.
+    let error = stderr
+        .lines()
+        .find(|l| l.starts_with("error: "))
+        .unwrap_or_else(|| panic!("no error: {stderr}"));
+    assert!(
+        error.starts_with("error: the server closed the stream: 1001 server shutting down"),
+        "{stderr}"
+    );
+    assert!(error.contains("were sent without an answer"), "{stderr}");
+    assert!(stderr.contains("deleting calibration "), "{stderr}");
+    let (sent, answered, lost) = summary(&stderr);
+    assert_eq!(answered, answers, "{stderr}");
+    assert_eq!(sent, answered + lost, "{stderr}");
+    assert!(stderr.contains("frames were not sent"), "{stderr}");
+    assert!(
+        stderr.contains("not reopened: --reconnect was not given"),
         "{stderr}"
     );
 }
