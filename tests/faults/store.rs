@@ -479,8 +479,19 @@ async fn write_until_killed(
             }
         }));
     }
-    // Killed at a different moment each cycle.
-    let wait = 400 + (cycle as u64 * 137) % 700;
+    // Killed once this cycle has more than PER_CYCLE acknowledged creations (so the
+    // check is worth something however fast the machine is), and then at a different
+    // moment each cycle.
+    let before = acked.lock().unwrap().created.len();
+    while acked.lock().unwrap().created.len() - before <= PER_CYCLE {
+        assert!(
+            !writers.iter().all(|w| w.is_finished()),
+            "cycle {cycle}: the writers stopped after {} acknowledged creations",
+            acked.lock().unwrap().created.len() - before
+        );
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    let wait = (cycle as u64 * 137) % 700;
     tokio::time::sleep(Duration::from_millis(wait)).await;
     s.kill();
     killed.store(true, Ordering::Relaxed);
@@ -515,6 +526,8 @@ async fn check_acked(c: &reqwest::Client, s: &TestServer, acked: &Acked) {
 }
 
 const KILL_CYCLES: usize = 10;
+/// Acknowledged creations each cycle has at least before its kill.
+const PER_CYCLE: usize = 10;
 
 async fn sigkill_cycles(mut s: TestServer, sqlite_file: Option<PathBuf>) {
     let c = client();
@@ -537,7 +550,11 @@ async fn sigkill_cycles(mut s: TestServer, sqlite_file: Option<PathBuf>) {
         a.created.len(),
         a.deleted.len()
     );
-    assert!(a.created.len() > 10 * KILL_CYCLES, "{}", a.created.len());
+    assert!(
+        a.created.len() > PER_CYCLE * KILL_CYCLES,
+        "{}",
+        a.created.len()
+    );
     assert!(!a.deleted.is_empty());
 }
 

@@ -103,8 +103,8 @@ async fn restart_keeps_base_persons_and_calibrations() {
 }
 
 /// Four writers (one of base persons, three of calibrations fixed on the base person
-/// `fixed`) against `server` until it is killed with SIGKILL 1.5 s in; the writes it
-/// acknowledged, as `(collection, id)`. The SIGKILL tests of both stores share it.
+/// `fixed`) against `server` until it is killed with SIGKILL, once more than 20 writes
+/// are acknowledged; the writes it acknowledged, as `(collection, id)`. The SIGKILL tests of both stores share it.
 pub(crate) async fn writes_acknowledged_until_sigkill(
     server: &mut TestServer,
     fixed: &str,
@@ -149,7 +149,17 @@ pub(crate) async fn writes_acknowledged_until_sigkill(
             }
         }));
     }
-    tokio::time::sleep(Duration::from_millis(1500)).await;
+    // Killed once more than 20 writes are acknowledged (so the check is worth something
+    // however fast the machine is), a moment later.
+    while acked.lock().unwrap().len() <= 20 {
+        assert!(
+            !writers.iter().all(|w| w.is_finished()),
+            "the writers stopped after {} acknowledged writes",
+            acked.lock().unwrap().len()
+        );
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
     server.kill();
     for w in writers {
         w.await.unwrap();

@@ -37,11 +37,18 @@ fn finish(child: Child) -> Finished {
 
 /// Kills the server `after` the tools started and starts it again on the same port
 /// and database; returns how long it was away.
-fn kill_and_restart(server: &mut TestServer, after: Duration) -> Duration {
+/// Kills the server `after` from now and starts it again; when it was killed (Unix
+/// milliseconds) and how long it was away.
+fn kill_and_restart(server: &mut TestServer, after: Duration) -> (f64, Duration) {
     std::thread::sleep(after);
+    let killed_at = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64()
+        * 1000.0;
     let t0 = std::time::Instant::now();
     server.restart();
-    t0.elapsed()
+    (killed_at, t0.elapsed())
 }
 
 #[test]
@@ -57,7 +64,7 @@ fn load_reconnects_through_a_kill_and_reports_what_was_lost() {
         &server.url,
     );
     let without = tool(&[&common[..], &["--seconds", "4"]].concat(), &server.url);
-    let away = kill_and_restart(&mut server, Duration::from_millis(2500));
+    let (killed_at_ms, away) = kill_and_restart(&mut server, Duration::from_millis(2500));
     let (with, without) = (finish(with), finish(without));
 
     // Without --reconnect the kill fails the run.
@@ -99,8 +106,13 @@ fn load_reconnects_through_a_kill_and_reports_what_was_lost() {
             "gap {gap} ms, server away {away_ms} ms: {d}"
         );
         assert!(d["attempts"].as_u64().unwrap() >= 1, "{d}");
-        let at = d["at_s"].as_f64().unwrap();
-        assert!((2.0..5.0).contains(&at), "{d}");
+        // Noticed after the kill, and before the server was back plus the slack above
+        // (by the wall clock: how long the tools took to start does not matter).
+        let at = d["at_unix_ms"].as_f64().unwrap();
+        assert!(
+            (killed_at_ms..killed_at_ms + away_ms + 3000.0).contains(&at),
+            "killed at {killed_at_ms} ms: {d}"
+        );
         // At 100 Hz the frames due while no session was open are not sent.
         let not_sent = d["not_sent"].as_f64().unwrap();
         assert!((not_sent - reopen / 10.0).abs() <= 2.0, "{d}");
