@@ -67,7 +67,10 @@ from contextlib import contextmanager
 import pytest
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-NEEDS_POSTGRES = {"pg-cut", "pg-kill"}
+# HANDFIT_REPLICAS_STAND_IN=sqlite: the replicas on one SQLite file instead of PostgreSQL.
+STAND_IN = os.environ.get("HANDFIT_REPLICAS_STAND_IN") or None
+needs_postgres = pytest.mark.skipif(STAND_IN is not None,
+                                    reason="needs PostgreSQL; the replicas share an SQLite file here")
 # Seconds each case may take, setting the stack right before it included.
 LIMITS = {"cross": 120, "kill": 120, "rolling": 150, "pg-cut": 150, "pg-kill": 150, "load": 240}
 SETUP_LIMIT = 180
@@ -234,7 +237,7 @@ class Stack:
         return out.split()
 
     def logs_tail(self):
-        p = subprocess.run(self.compose_cmd + ["logs", "--tail", "8"], env=self.env, capture_output=True,
+        p = subprocess.run(self.compose_cmd + ["logs", "--no-color", "--tail", "8"], env=self.env, capture_output=True,
                            text=True, timeout=60)
         return unprefixed("\n".join("    " + line[:300] for line in p.stdout.splitlines()[-40:]))
 
@@ -510,7 +513,7 @@ def whole(stack, limit=60):
 def stack():
     """The Compose stack every case runs on: up before the first case, removed after the
     last, and nothing of it may be left then."""
-    stand_in = os.environ.get("HANDFIT_REPLICAS_STAND_IN") or None
+    stand_in = STAND_IN
     if stand_in not in (None, "sqlite"):
         pytest.fail(f"HANDFIT_REPLICAS_STAND_IN takes: sqlite (not {stand_in!r})", pytrace=False)
     total_limit = int(os.environ.get("HANDFIT_REPLICAS_TEST_TIMEOUT", "900"))
@@ -559,11 +562,8 @@ def checks(figures):
 @pytest.fixture(autouse=True)
 def bounded(request, stack):
     """Each case within its time limit (LIMITS, and what is left of the whole run's), the
-    load clients it started removed afterwards. The pg cases are skipped on the SQLite
-    stand-in."""
+    load clients it started removed afterwards."""
     case = request.node.originalname.removeprefix("test_").replace("_", "-")
-    if case in NEEDS_POSTGRES and stack.stand_in:
-        pytest.skip("needs PostgreSQL; the replicas share an SQLite file here")
     limit = min(LIMITS[case], int(stack.deadline - time.monotonic()))
     if limit <= 0:
         pytest.fail(f"{case}: no time left of the run's {stack.total_limit} s", pytrace=False)
@@ -755,6 +755,7 @@ def test_rolling(stack, checks):
              + f"; {http.ok} HTTP requests, 0 failed")
 
 
+@needs_postgres
 def test_pg_cut(stack, checks):
     whole(stack)
     n = 30
@@ -807,6 +808,7 @@ def test_pg_cut(stack, checks):
              f"{back:.1f} s, back in the balancer after {again:.1f} s")
 
 
+@needs_postgres
 def test_pg_kill(stack, checks):
     whole(stack)
     n = 30
