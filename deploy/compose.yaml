@@ -55,6 +55,9 @@ services:
       start_period: 10s
     # SIGTERM closes live streams with 1001 and records them; well within this.
     stop_grace_period: 10s
+    # Restarts a replica whose process dies by itself (a crash, the OOM killer); one
+    # stopped with `docker stop` or `docker kill` stays stopped until started again,
+    # and an unhealthy one is not restarted (docs/replicas.md, "What runs").
     restart: unless-stopped
 
   balancer:
