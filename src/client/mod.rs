@@ -207,7 +207,7 @@ const ANSWER_SHOWN: usize = 200;
 
 /// The body of an error answer for people: `not_found: no calibration "x"` from the
 /// server's problem+json (its `code` and `detail`), else the body as it came (cut to
-/// [`ANSWER_SHOWN`] characters), else the status's reason (`Not Found`).
+/// `ANSWER_SHOWN` characters), else the status's reason (`Not Found`).
 pub fn problem_text(status: u16, body: &[u8]) -> String {
     #[derive(Deserialize)]
     struct Problem {

@@ -3,7 +3,7 @@
 //! name for an address), a calibration request whose fist is one bare frame, and
 //! `handfit replay` against a calibration that does not exist or a server that stops.
 
-use crate::common::{TestServer, expect_problem};
+use crate::common::{TestServer, expect_refused};
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -125,32 +125,21 @@ fn localhost_is_the_loopback_and_other_host_names_get_a_hint() {
 #[tokio::test]
 async fn a_fist_of_one_bare_frame_is_told_to_wrap_it() {
     let server = TestServer::start();
-    let resp = server
-        .post("/v1/calibrations")
-        .json(&serde_json::json!({ "user": "u", "fist": [150.0, 160.0, 170.0, 180.0, 190.0] }))
-        .send()
-        .await
-        .unwrap();
-    let p = expect_problem(resp, 400, "invalid_input").await;
-    let detail = p["detail"].as_str().unwrap();
-    assert!(detail.contains("a list of 5 numbers"), "{detail}");
-    assert!(detail.contains("`fist`"), "{detail}");
-    assert!(detail.contains("[[s1, s2, s3, s4, s5]]"), "{detail}");
-    assert!(!detail.contains("expected a sequence"), "{detail}");
-
-    // A frame of the wrong length is still told so, as before.
-    let resp = server
-        .post("/v1/calibrations")
-        .json(&serde_json::json!({ "user": "u", "fist": [[150.0, 160.0, 170.0, 180.0]] }))
-        .send()
-        .await
-        .unwrap();
-    let p = expect_problem(resp, 400, "invalid_input").await;
-    let detail = p["detail"].as_str().unwrap();
-    assert!(
-        detail.contains("sensor vector 0: expected 5 values, got 4"),
-        "{detail}"
-    );
+    let bare = r#"{"user": "u", "fist": [150.0, 160.0, 170.0, 180.0, 190.0]}"#;
+    let short = r#"{"user": "u", "fist": [[150.0, 160.0, 170.0, 180.0]]}"#;
+    expect_refused(
+        vec![
+            (
+                "a bare frame",
+                bare.into(),
+                "expected a frame, a list of 5 numbers: `fist` and `frames` are lists of frames, so a single frame is written [[s1, s2, s3, s4, s5]]",
+            ),
+            // A frame of the wrong length is still told so, as before.
+            ("a short frame", short.into(), "sensor vector 0: expected 5 values, got 4"),
+        ],
+        || server.post("/v1/calibrations"),
+    )
+    .await;
 }
 
 /// `handfit replay` against `server` with these arguments, its output piped.
