@@ -42,6 +42,11 @@ impl Backoff {
         };
         wait
     }
+
+    /// The wait [`Backoff::next_wait`] will give next.
+    pub fn peek(&self) -> Duration {
+        self.next
+    }
 }
 
 impl Default for Backoff {
@@ -74,13 +79,15 @@ pub async fn reopen(
 ) -> Result<(ClientStream, u32), ClientError> {
     let mut backoff = Backoff::new();
     let mut attempts = 0;
+    // However the deadline is reached (before a wait, or by a slow attempt), the answer
+    // says so with the attempts made and why the last one failed.
+    let gave_up = |attempts: u32, last: &ClientError| {
+        ClientError::Other(format!(
+            "no new session could be opened in {attempts} attempts before the deadline (the last: {last})"
+        ))
+    };
     loop {
         let wait = backoff.next_wait();
-        if attempts > 0 && Instant::now() + wait >= deadline {
-            return Err(ClientError::Other(format!(
-                "no new session could be opened in {attempts} attempts before the deadline"
-            )));
-        }
         tokio::time::sleep(wait).await;
         attempts += 1;
         let limit = ATTEMPT_TIMEOUT.min(deadline.saturating_duration_since(Instant::now()));
@@ -96,8 +103,11 @@ pub async fn reopen(
         };
         match result {
             Ok(ws) => return Ok((ws, attempts)),
-            Err(e) if worth_retrying(&e) && Instant::now() < deadline => continue,
-            Err(e) => return Err(e),
+            Err(e) if !worth_retrying(&e) => return Err(e),
+            Err(e) if Instant::now() + backoff.peek() >= deadline => {
+                return Err(gave_up(attempts, &e));
+            }
+            Err(_) => continue,
         }
     }
 }
@@ -321,9 +331,13 @@ mod tests {
             .await
             .expect_err("nothing listens there");
         let took = t0.elapsed();
-        // 0 + 50 + 100 + 200 ms of waits fit before the deadline, 400 more do not.
-        assert!(err.to_string().contains("4 attempts"), "{err}");
-        assert!(took < Duration::from_millis(1000), "{took:?}");
+        // How many attempts fit depends on the machine's speed (at most 4: waits of 0,
+        // 50, 100 and 200 ms); the answer says how many, and why the last failed.
+        let text = err.to_string();
+        assert!(text.contains("attempts before the deadline"), "{text}");
+        assert!(text.contains("(the last: cannot open the stream"), "{text}");
+        // Given up by the deadline, not after an attempt's own time limit.
+        assert!(took < ATTEMPT_TIMEOUT, "{took:?}");
     }
 
     #[test]
