@@ -79,13 +79,6 @@ pub async fn reopen(
 ) -> Result<(ClientStream, u32), ClientError> {
     let mut backoff = Backoff::new();
     let mut attempts = 0;
-    // However the deadline is reached (before a wait, or by a slow attempt), the answer
-    // says so with the attempts made and why the last one failed.
-    let gave_up = |attempts: u32, last: &ClientError| {
-        ClientError::Other(format!(
-            "no new session could be opened in {attempts} attempts before the deadline (the last: {last})"
-        ))
-    };
     loop {
         let wait = backoff.next_wait();
         tokio::time::sleep(wait).await;
@@ -104,8 +97,12 @@ pub async fn reopen(
         match result {
             Ok(ws) => return Ok((ws, attempts)),
             Err(e) if !worth_retrying(&e) => return Err(e),
+            // No next attempt fits before the deadline: say how many were made and why
+            // the last one failed.
             Err(e) if Instant::now() + backoff.peek() >= deadline => {
-                return Err(gave_up(attempts, &e));
+                return Err(ClientError::Other(format!(
+                    "no new session could be opened in {attempts} attempts before the deadline (the last: {e})"
+                )));
             }
             Err(_) => continue,
         }
