@@ -20,11 +20,15 @@ info:
       IP, MCP, CMC), degrees, -90 to 180 in recordings. Hand sizes are 10 to 30 cm.
     - No response holds `null` where a number belongs; optional fields are left out.
     - Errors are `application/problem+json` (RFC 9457) with a stable `code`.
-    - Admin writes need `Authorization: Bearer <admin token>`. Client endpoints
-      (reads of base persons, calibrations, estimation, streaming) need a client token
-      only when the server has some (`HANDFIT_CLIENT_TOKENS`); the admin token is
-      accepted there too. No token or a malformed `Authorization` header is 401, a
-      token that is not good for the route is 403.
+    - Admin writes need `Authorization: Bearer <admin token>` (the `--admin-token`, or
+      a stored client of scope `admin`). Client endpoints (reads of base persons,
+      calibrations, estimation, streaming) need a client token when the server has
+      some (`HANDFIT_CLIENT_TOKENS`, or stored clients with live tokens); an admin
+      token is accepted there too. No token or a malformed `Authorization` header is
+      401, a token that is unknown, revoked or not good for the route is 403.
+    - A calibration belongs to the principal that created it. Another client gets 404
+      for it on every route (get, list, estimate, enrollment, stream, tickets, delete),
+      as if it did not exist; the admin sees every calibration.
     - A new database starts with the synthetic base persons of `profiles/` (unless the
       server runs with `--no-default-profiles`). They are loaded only into a database
       that has never held a base person, so base persons an admin deleted, the bundled
@@ -34,6 +38,7 @@ servers:
 tags:
   - name: base persons
   - name: calibrations
+  - name: clients
   - name: streaming
   - name: operations
   - name: discovery
@@ -47,7 +52,7 @@ components:
     client:
       type: http
       scheme: bearer
-      description: A client token (`HANDFIT_CLIENT_TOKENS`); not needed when none are configured.
+      description: A client token (`HANDFIT_CLIENT_TOKENS`, or one drawn by `POST /v1/clients`); not needed when none is configured or stored.
   parameters:
     Id:
       name: id
@@ -81,7 +86,7 @@ components:
           schema: { $ref: '#/components/schemas/Problem' }
           example: { type: 'urn:handfit:problem:forbidden', title: Forbidden, status: 403, detail: the token is not the admin token, code: forbidden }
     NotFound:
-      description: '`not_found`: no such id.'
+      description: '`not_found`: no such id (or one the caller may not see: another client''s calibration).'
       content:
         application/problem+json:
           schema: { $ref: '#/components/schemas/Problem' }
@@ -130,6 +135,52 @@ components:
           schema: { $ref: '#/components/schemas/Problem' }
           example: { type: 'urn:handfit:problem:too_many_sessions', title: Too many sessions, status: 503, detail: the server already has its maximum of 1024 streaming sessions, code: too_many_sessions }
   schemas:
+    Client:
+      type: object
+      required: [id, name, scope, configured, tokens]
+      properties:
+        id: { type: string, description: 'A stored client''s id, or `config:<name>` for a principal of `--admin-token` / `--client-tokens`. The owner of the calibrations it creates.' }
+        name: { type: string }
+        scope: { type: string, enum: [admin, client] }
+        configured: { type: boolean, description: 'True for a principal of the command line (not stored; its token is not listed and cannot be revoked here).' }
+        created_at: { type: string }
+        deleted_at: { type: string }
+        tokens:
+          type: array
+          items:
+            type: object
+            required: [id, created_at]
+            properties:
+              id: { type: string }
+              created_at: { type: string }
+              revoked_at: { type: string, description: Present once revoked. }
+    DrawnToken:
+      type: object
+      required: [id, token, created_at]
+      properties:
+        id: { type: string, description: The token's id, to revoke it by. }
+        token: { type: string, description: 'The token''s text: `Authorization: Bearer <token>`. Shown once.' }
+        created_at: { type: string }
+    AuditEntry:
+      type: object
+      required: [seq, at, action, outcome]
+      properties:
+        seq: { type: integer }
+        at: { type: string, description: RFC 3339, UTC. }
+        principal: { type: string, description: 'The principal''s id; absent for the open mode''s anonymous client.' }
+        principal_name: { type: string }
+        action: { type: string }
+        object: { type: string }
+        address: { type: string, description: The peer's IP address. }
+        outcome: { type: string, description: '`ok`, or the problem code of a refusal.' }
+        detail: { type: object }
+    Erased:
+      type: object
+      required: [user, calibrations, sessions]
+      properties:
+        user: { type: string }
+        calibrations: { type: array, items: { type: string }, description: The ids of the calibrations erased. }
+        sessions: { type: integer, description: Session records erased. }
     Problem:
       type: object
       required: [type, title, status, detail, code]
@@ -928,6 +979,8 @@ paths:
         | 1007 | a text message that is not UTF-8 |
         | 1008 | policy: silent for twice `--ws-idle-timeout` (it is pinged after one), or not reading its answers (more than `--ws-send-queue` answers waiting) |
         | 1009 | a message over `--ws-max-message` bytes (64 KiB by default) |
+        | 4001 | the credential the stream was opened with was revoked (its token, or its client deleted): at once on the server that revoked it, within half a second on the others |
+        | 4004 | the stream's calibration was erased (`DELETE /v1/users/{user}`) |
 
         Every session is recorded when it ends.
       security: [{ client: [] }, {}]
@@ -938,6 +991,163 @@ paths:
         '403': { $ref: '#/components/responses/Forbidden' }
         '404': { $ref: '#/components/responses/NotFound' }
         '503': { $ref: '#/components/responses/Unavailable' }
+  /v1/users/{user}:
+    parameters:
+      - { name: user, in: path, required: true, schema: { $ref: '#/components/schemas/Name' } }
+    delete:
+      tags: [calibrations]
+      summary: Erase a user's calibrations and the records of their sessions, in one transaction.
+      description: |
+        The admin erases every calibration of the user; a client erases its own only
+        (another client's calibrations of the same user name are not its to see). Live
+        streams of the erased calibrations on this server are closed with 4004. The
+        answer says what was erased; erasing a user with nothing stored erases nothing.
+      security: [{ admin: [] }, { client: [] }, {}]
+      responses:
+        '200':
+          description: What was erased.
+          content: { application/json: { schema: { $ref: '#/components/schemas/Erased' } } }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '503': { $ref: '#/components/responses/Busy' }
+  /v1/clients:
+    get:
+      tags: [clients]
+      summary: The principals, configured (command line) and stored, with their tokens' ids.
+      security: [{ admin: [] }]
+      responses:
+        '200':
+          description: Configured principals first, then stored clients by name. Tokens are listed by id and dates, never by their text.
+          content: { application/json: { schema: { type: object, required: [clients], properties: { clients: { type: array, items: { $ref: '#/components/schemas/Client' } } } } } }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+    post:
+      tags: [clients]
+      summary: A new client with its first token, shown in this answer only.
+      description: |
+        The token is 256 random bits drawn by the server (`hf_` and 64 hex digits). Only
+        its SHA-256 is stored: keep the answer, it cannot be shown again. Once any client
+        has a live token, client endpoints need a token (the open mode ends).
+      security: [{ admin: [] }]
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              type: object
+              additionalProperties: false
+              required: [name]
+              properties:
+                name: { $ref: '#/components/schemas/Name' }
+                scope: { type: string, enum: [client, admin], default: client, description: '`client` sees its own calibrations only; `admin` sees and manages everything.' }
+            example: { name: vr-headset-7 }
+      responses:
+        '201':
+          description: The client and its first token.
+          headers: { Location: { schema: { type: string }, description: '/v1/clients/{id}' } }
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [client, token]
+                properties:
+                  client: { $ref: '#/components/schemas/Client' }
+                  token: { $ref: '#/components/schemas/DrawnToken' }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '409': { $ref: '#/components/responses/Conflict' }
+        '408': { $ref: '#/components/responses/RequestTimeout' }
+        '413': { $ref: '#/components/responses/PayloadTooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMediaType' }
+        '503': { $ref: '#/components/responses/Busy' }
+  /v1/clients/{id}:
+    parameters: [{ $ref: '#/components/parameters/Id' }]
+    get:
+      tags: [clients]
+      summary: One principal with its tokens' ids.
+      security: [{ admin: [] }]
+      responses:
+        '200': { description: The client., content: { application/json: { schema: { $ref: '#/components/schemas/Client' } } } }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
+    delete:
+      tags: [clients]
+      summary: Delete a stored client; its tokens are revoked and its streams closed (4001).
+      description: Its calibrations stay (the admin sees them; `DELETE /v1/users/{user}` erases them). Its name stays taken. A configured principal cannot be deleted here (409).
+      security: [{ admin: [] }]
+      responses:
+        '204': { description: Deleted. }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '409': { $ref: '#/components/responses/Conflict' }
+        '503': { $ref: '#/components/responses/Busy' }
+  /v1/clients/{id}/tokens:
+    parameters: [{ $ref: '#/components/parameters/Id' }]
+    post:
+      tags: [clients]
+      summary: Another token for the client (rotation; the old ones work until revoked), shown in this answer only.
+      security: [{ admin: [] }]
+      responses:
+        '201': { description: The new token., content: { application/json: { schema: { $ref: '#/components/schemas/DrawnToken' } } } }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '409': { $ref: '#/components/responses/Conflict' }
+        '503': { $ref: '#/components/responses/Busy' }
+  /v1/clients/{id}/tokens/{token}:
+    parameters:
+      - { $ref: '#/components/parameters/Id' }
+      - { name: token, in: path, required: true, schema: { type: string }, description: The token's id (not its text). }
+    delete:
+      tags: [clients]
+      summary: Revoke a token.
+      description: |
+        Refused on the next request on every server (each request looks the token up),
+        and the streams opened with it are closed with 4001: at once on this server,
+        within half a second on the others (each polls for revocations). Revoking a
+        revoked token again changes nothing (204).
+      security: [{ admin: [] }]
+      responses:
+        '204': { description: Revoked. }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '409': { $ref: '#/components/responses/Conflict' }
+        '503': { $ref: '#/components/responses/Busy' }
+  /v1/audit:
+    get:
+      tags: [clients]
+      summary: The audit log, newest first.
+      description: |
+        Every admin action and every calibration create, enrollment, delete and user
+        erasure. An entry of a change is written in the change's own transaction, so
+        each committed change has exactly one and no entry exists without its change;
+        a change refused by a rule (a duplicate, an unknown id, unusable input) has an
+        entry whose outcome is the problem code. Requests without a valid token are not
+        recorded. Entries are kept for `--audit-retention` (365 days by default).
+      security: [{ admin: [] }]
+      parameters:
+        - { name: limit, in: query, required: false, schema: { type: integer, minimum: 1, maximum: 1000, default: 100 } }
+        - { name: before, in: query, required: false, schema: { type: integer }, description: 'Entries with a smaller `seq` only: the next page after an entry.' }
+        - { name: principal, in: query, required: false, schema: { type: string } }
+        - { name: action, in: query, required: false, schema: { type: string }, description: 'E.g. `calibration.create`.' }
+        - { name: object, in: query, required: false, schema: { type: string } }
+      responses:
+        '200':
+          description: Entries.
+          content: { application/json: { schema: { type: object, required: [entries], properties: { entries: { type: array, items: { $ref: '#/components/schemas/AuditEntry' } } } } } }
+        '400': { $ref: '#/components/responses/InvalidInput' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
   /v1/sessions:
     get:
       tags: [streaming]

@@ -41,6 +41,7 @@ pub mod defaults {
     pub const SESSION_RETENTION: Duration = crate::store::Retention::DEFAULT.max_age;
     /// ... and at most this many (the newest).
     pub const SESSION_RETENTION_ROWS: u64 = crate::store::Retention::DEFAULT.max_rows;
+    pub const AUDIT_RETENTION: Duration = crate::store::AUDIT_RETENTION.max_age;
 }
 
 /// How log lines are written.
@@ -71,6 +72,8 @@ pub struct Config {
     pub database_url: String,
     /// How long and how many finished sessions' records are kept.
     pub session_retention: crate::store::Retention,
+    /// How long audit entries are kept (and at most how many).
+    pub audit_retention: crate::store::Retention,
     /// Bearer token for admin writes (generated at start when not given).
     pub admin_token: String,
     /// When non-empty, client endpoints need one of these.
@@ -130,6 +133,8 @@ pub enum ConfigError {
     MessageLimitTooSmall,
     #[error("{0} must be longer than zero")]
     ZeroTimeout(&'static str),
+    #[error(transparent)]
+    ClientTokens(#[from] crate::service::auth::ConfiguredError),
     #[error("--session-retention-rows must be at least 1")]
     NoSessionRecords,
     #[error(
@@ -150,6 +155,7 @@ impl Config {
             addr,
             database_url: database_url.into(),
             session_retention: crate::store::Retention::DEFAULT,
+            audit_retention: crate::store::AUDIT_RETENTION,
             admin_token: admin_token.into(),
             client_tokens: Vec::new(),
             default_profiles: DefaultProfiles::Embedded,
@@ -174,6 +180,10 @@ impl Config {
         }
         if self.client_tokens.iter().any(|t| t.trim().is_empty()) {
             return Err(ConfigError::EmptyClientToken);
+        }
+        crate::service::auth::configured_clients(&self.client_tokens)?;
+        if self.audit_retention.max_age.is_zero() {
+            return Err(ConfigError::ZeroTimeout("--audit-retention"));
         }
         if self.max_sessions == 0 {
             return Err(ConfigError::NoSessions);

@@ -25,6 +25,8 @@ pub enum ServeError {
     Store(#[from] crate::store::StoreError),
     #[error(transparent)]
     Bundled(#[from] BundledError),
+    #[error("cannot read the stored clients")]
+    Principals(#[source] crate::service::ServiceError),
 }
 
 impl AppState {
@@ -32,12 +34,24 @@ impl AppState {
     /// bundled profiles the configuration names. Starts the session recorder, so it
     /// must run inside a Tokio runtime.
     pub async fn open(config: Config) -> Result<AppState, ServeError> {
-        let store =
-            crate::store::Store::open_with(&config.database_url, config.session_retention).await?;
+        let store = crate::store::Store::open_with_retentions(
+            &config.database_url,
+            config.session_retention,
+            config.audit_retention,
+        )
+        .await?;
         crate::service::bundled::load(&store, &config.default_profiles).await?;
         let metrics = Arc::new(Metrics::new());
+        let service = Service::new(&config, store, metrics.clone());
+        // Before the first request: whether stored clients require tokens.
+        service
+            .access
+            .poll()
+            .await
+            .map_err(ServeError::Principals)?;
+        service.watch_revocations();
         Ok(AppState {
-            service: Service::new(&config, store, metrics.clone()),
+            service,
             bodies: crate::http::body::BodyGuard::new(&config),
             config: Arc::new(config),
             metrics,

@@ -24,7 +24,9 @@ pub struct ServeArgs {
     /// Bearer token for admin writes; generated (and logged once) when absent.
     #[arg(long, env = "HANDFIT_ADMIN_TOKEN", hide_env_values = true)]
     pub admin_token: Option<String>,
-    /// Comma-separated tokens for client endpoints; open when none.
+    /// Comma-separated tokens for client endpoints, each a principal of its own:
+    /// `name:token`, or a bare token named by its position (`client-1`, ...). Client
+    /// endpoints are open when none are given and no client is stored.
     #[arg(
         long,
         env = "HANDFIT_CLIENT_TOKENS",
@@ -32,6 +34,9 @@ pub struct ServeArgs {
         hide_env_values = true
     )]
     pub client_tokens: Vec<String>,
+    /// Audit entries older than this are deleted (e.g. `365d`).
+    #[arg(long, env = "HANDFIT_AUDIT_RETENTION", default_value_t = defaults::AUDIT_RETENTION.into())]
+    pub audit_retention: humantime::Duration,
     /// Do not load the bundled profiles. Without this flag they are loaded at start
     /// into a database that has never held a base person (a new one), once: deleted
     /// ones do not come back at the next start.
@@ -123,6 +128,10 @@ impl ServeArgs {
             max_age: self.session_retention.into(),
             max_rows: self.session_retention_rows,
         };
+        config.audit_retention = crate::store::Retention {
+            max_age: self.audit_retention.into(),
+            ..crate::store::AUDIT_RETENTION
+        };
         config.client_tokens = self
             .client_tokens
             .into_iter()
@@ -177,6 +186,12 @@ async fn start(args: ServeArgs) -> Result<(), StartError> {
         .local_addr()
         .map_err(|source| StartError::Listen { addr, source })?;
     let server = crate::app::Server::open(config).await?;
+    if !server.state().service.access.clients_need_tokens() && !addr.ip().is_loopback() {
+        tracing::warn!(
+            %addr,
+            "client endpoints are open (no client tokens are configured and no client is stored) on an address other machines can reach: anyone there can read and delete every calibration; give --client-tokens or create clients with POST /v1/clients"
+        );
+    }
     {
         use std::io::Write;
         let mut out = std::io::stdout().lock();

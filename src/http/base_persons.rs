@@ -65,10 +65,10 @@ fn out(row: &BasePersonRow) -> JsonResponse {
 
 pub async fn create(
     State(state): State<AppState>,
-    _: Admin,
+    Admin(caller): Admin,
     Json(body): Json<BasePersonBody>,
 ) -> Result<JsonResponse, ApiError> {
-    let row = state.service.add_base_person(body.into()).await?;
+    let row = state.service.add_base_person(&caller, body.into()).await?;
     Ok(out(&row)
         .status(StatusCode::CREATED)
         .header(header::LOCATION, &format!("/v1/base-persons/{}", row.id)))
@@ -76,34 +76,34 @@ pub async fn create(
 
 pub async fn replace(
     State(state): State<AppState>,
-    _: Admin,
+    Admin(caller): Admin,
     Path(id): Path<String>,
     Json(body): Json<BasePersonBody>,
 ) -> Result<JsonResponse, ApiError> {
     Ok(out(&state
         .service
-        .replace_base_person(&id, body.into())
+        .replace_base_person(&caller, &id, body.into())
         .await?))
 }
 
 pub async fn patch(
     State(state): State<AppState>,
-    _: Admin,
+    Admin(caller): Admin,
     Path(id): Path<String>,
     Json(body): Json<PatchBody>,
 ) -> Result<JsonResponse, ApiError> {
     Ok(out(&state
         .service
-        .rename_base_person(&id, &body.name)
+        .rename_base_person(&caller, &id, &body.name)
         .await?))
 }
 
 pub async fn delete(
     State(state): State<AppState>,
-    _: Admin,
+    Admin(caller): Admin,
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
-    state.service.delete_base_person(&id).await?;
+    state.service.delete_base_person(&caller, &id).await?;
     Ok(no_content())
 }
 

@@ -9,7 +9,9 @@ use crate::estimation::hand_size::ResolvedHandSize;
 use crate::estimation::{
     Estimate, EstimatorKind, Normalization, ObjectDims, Sensors, Smoothing, UserModel, wire,
 };
-use crate::service::calibrations::{CalibrationInput, EstimatorChoice, NormalizationInput};
+use crate::service::calibrations::{
+    CalibrationInput, EstimateBatch, EstimatorChoice, NormalizationInput,
+};
 use crate::service::enrollment::TrialInput;
 use crate::service::output::{ClampedList, Output, Shaped};
 use crate::state::AppState;
@@ -152,10 +154,13 @@ fn fields(row: &CalibrationRow) -> CalibrationOut<'_> {
 
 pub async fn create(
     State(state): State<AppState>,
-    _: Client,
+    Client(caller): Client,
     Json(body): Json<CalibrationBody>,
 ) -> Result<JsonResponse, ApiError> {
-    let row = state.service.create_calibration(body.into()).await?;
+    let row = state
+        .service
+        .create_calibration(&caller, body.into())
+        .await?;
     Ok(out(&row)
         .status(StatusCode::CREATED)
         .header(header::LOCATION, &format!("/v1/calibrations/{}", row.id)))
@@ -166,13 +171,13 @@ pub async fn create(
 /// per motion it holds.
 pub async fn enroll(
     State(state): State<AppState>,
-    _: Client,
+    Client(caller): Client,
     Path(id): Path<String>,
     Json(body): Json<EnrollmentBody>,
 ) -> Result<JsonResponse, ApiError> {
     let (row, summary) = state
         .service
-        .enroll_calibration(&id, body.into_trials())
+        .enroll_calibration(&caller, &id, body.into_trials())
         .await?;
     #[derive(Serialize)]
     struct Enrolled<'a> {
@@ -188,10 +193,13 @@ pub async fn enroll(
 
 pub async fn get(
     State(state): State<AppState>,
-    _: Client,
+    Client(caller): Client,
     Path(id): Path<String>,
 ) -> Result<JsonResponse, ApiError> {
-    Ok(out(&state.service.calibration(&id).await?))
+    Ok(out(&state
+        .service
+        .calibration(&caller.principal, &id)
+        .await?))
 }
 
 #[derive(Deserialize)]
@@ -203,12 +211,12 @@ pub struct ListQuery {
 
 pub async fn list(
     State(state): State<AppState>,
-    _: Client,
+    Client(caller): Client,
     Query(q): Query<ListQuery>,
 ) -> Result<JsonResponse, ApiError> {
     let items = state
         .service
-        .list_calibrations(q.user.as_deref(), q.limit)
+        .list_calibrations(&caller.principal, q.user.as_deref(), q.limit)
         .await?;
     Ok(JsonResponse::ok(
         &serde_json::json!({ "calibrations": items }),
@@ -217,10 +225,10 @@ pub async fn list(
 
 pub async fn delete(
     State(state): State<AppState>,
-    _: Client,
+    Client(caller): Client,
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
-    state.service.delete_calibration(&id).await?;
+    state.service.delete_calibration(&caller, &id).await?;
     Ok(no_content())
 }
 
@@ -288,7 +296,7 @@ impl Serialize for EstimateOut<'_> {
 
 pub async fn estimate(
     State(state): State<AppState>,
-    _: Client,
+    Client(caller): Client,
     Path(id): Path<String>,
     Json(body): Json<EstimateBody>,
 ) -> Result<JsonResponse, ApiError> {
@@ -300,12 +308,15 @@ pub async fn estimate(
     let (cal, used, estimates) = state
         .service
         .estimate(
+            &caller.principal,
             &id,
-            &body.frames,
-            body.splay.as_deref(),
-            &choice,
-            &body.output,
-            body.hand,
+            EstimateBatch {
+                frames: &body.frames,
+                splay: body.splay.as_deref(),
+                choice: &choice,
+                output: &body.output,
+                hand: body.hand,
+            },
         )
         .await?;
     // Estimators without ratios (the line methods) answer an empty map.
@@ -333,10 +344,21 @@ pub async fn estimate(
 /// opens this calibration's stream without a token in its URL (for browsers).
 pub async fn stream_ticket(
     State(state): State<AppState>,
-    _: Client,
+    Client(caller): Client,
     Path(id): Path<String>,
 ) -> Result<JsonResponse, ApiError> {
-    state.service.calibration_must_exist(&id).await?;
-    let ticket = state.service.tickets.issue(&id);
+    let ticket = state.service.issue_ticket(&caller.principal, &id).await?;
     Ok(JsonResponse::ok(&ticket).status(StatusCode::CREATED))
+}
+
+/// `DELETE /v1/users/{user}`: every calibration of the user (the caller's only, for a
+/// client) and their session records, erased in one transaction; says how much.
+pub async fn erase_user(
+    State(state): State<AppState>,
+    Client(caller): Client,
+    Path(user): Path<String>,
+) -> Result<JsonResponse, ApiError> {
+    Ok(JsonResponse::ok(
+        &state.service.erase_user(&caller, &user).await?,
+    ))
 }

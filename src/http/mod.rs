@@ -9,6 +9,7 @@ mod auth;
 mod base_persons;
 pub mod body;
 mod calibrations;
+mod clients;
 mod error;
 pub mod extract;
 mod ops;
@@ -136,6 +137,18 @@ fn route_table() -> Vec<RouteDef> {
             calibrations::stream_ticket,
         ),
         route_with_query(Method::GET, "/v1/sessions", sessions::list),
+        route(Method::DELETE, "/v1/users/{user}", calibrations::erase_user),
+        route(Method::GET, "/v1/clients", clients::list),
+        route(Method::POST, "/v1/clients", clients::create),
+        route(Method::GET, "/v1/clients/{id}", clients::get),
+        route(Method::DELETE, "/v1/clients/{id}", clients::delete),
+        route(Method::POST, "/v1/clients/{id}/tokens", clients::draw_token),
+        route(
+            Method::DELETE,
+            "/v1/clients/{id}/tokens/{token}",
+            clients::revoke_token,
+        ),
+        route_with_query(Method::GET, "/v1/audit", clients::audit),
     ]
 }
 

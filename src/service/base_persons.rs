@@ -6,6 +6,8 @@
 //! the database's base-person version (bumped by every write, by any server on the
 //! database), so a calibration reads neither every profile nor refits eq 3.1, and a
 //! base person added through another replica is seen by the next calibration here.
+use super::audit::action;
+use super::auth::Caller;
 use super::input::{Name, validate_profile, validate_recording};
 use super::{Service, ServiceError};
 use crate::estimation::{
@@ -130,50 +132,81 @@ impl Service {
 
     pub async fn add_base_person(
         &self,
+        caller: &Caller,
         input: BasePersonInput,
     ) -> Result<BasePersonRow, ServiceError> {
-        let (profile, diagnostics) = Self::prepare_base_person(input).await?;
-        let row = self.store.insert_base_person(profile, diagnostics).await?;
-        tracing::info!(id = %row.id, name = %row.name, "base person stored");
-        // What was stored, read back, so POST and GET agree to the last bit.
-        self.base_person(&row.id).await
+        let entry = self.entry(caller, action::BASE_PERSON_CREATE, None);
+        let result = async {
+            let (profile, diagnostics) = Self::prepare_base_person(input).await?;
+            let entry = entry
+                .clone()
+                .with_detail(serde_json::json!({"name": profile.name}));
+            let row = self
+                .store
+                .insert_base_person(profile, diagnostics, &entry)
+                .await?;
+            tracing::info!(id = %row.id, name = %row.name, "base person stored");
+            // What was stored, read back, so POST and GET agree to the last bit.
+            self.base_person(&row.id).await
+        }
+        .await;
+        self.refused(&entry, result).await
     }
 
     pub async fn replace_base_person(
         &self,
+        caller: &Caller,
         id: &str,
         input: BasePersonInput,
     ) -> Result<BasePersonRow, ServiceError> {
-        // Refuse an unknown id before doing the work of fitting.
-        self.base_person(id).await?;
-        let (profile, diagnostics) = Self::prepare_base_person(input).await?;
-        self.store
-            .replace_base_person(id, profile, diagnostics)
-            .await?
-            .ok_or_else(|| unknown(id))?;
-        self.base_person(id).await
+        let entry = self.entry(caller, action::BASE_PERSON_REPLACE, Some(id));
+        let result = async {
+            // Refuse an unknown id before doing the work of fitting.
+            self.base_person(id).await?;
+            let (profile, diagnostics) = Self::prepare_base_person(input).await?;
+            self.store
+                .replace_base_person(id, profile, diagnostics, &entry)
+                .await?
+                .ok_or_else(|| unknown(id))?;
+            self.base_person(id).await
+        }
+        .await;
+        self.refused(&entry, result).await
     }
 
     /// A new name; the profile and fit diagnostics stay as they are.
     pub async fn rename_base_person(
         &self,
+        caller: &Caller,
         id: &str,
         name: &str,
     ) -> Result<BasePersonRow, ServiceError> {
-        let name = Name::parse("name", name)?;
-        self.store
-            .rename_base_person(id, name.as_str())
-            .await?
-            .ok_or_else(|| unknown(id))?;
-        self.base_person(id).await
+        let entry = self
+            .entry(caller, action::BASE_PERSON_RENAME, Some(id))
+            .with_detail(serde_json::json!({"name": name}));
+        let result = async {
+            let name = Name::parse("name", name)?;
+            self.store
+                .rename_base_person(id, name.as_str(), &entry)
+                .await?
+                .ok_or_else(|| unknown(id))?;
+            self.base_person(id).await
+        }
+        .await;
+        self.refused(&entry, result).await
     }
 
-    pub async fn delete_base_person(&self, id: &str) -> Result<(), ServiceError> {
-        if self.store.delete_base_person(id).await? {
-            Ok(())
-        } else {
-            Err(unknown(id))
+    pub async fn delete_base_person(&self, caller: &Caller, id: &str) -> Result<(), ServiceError> {
+        let entry = self.entry(caller, action::BASE_PERSON_DELETE, Some(id));
+        let result = async {
+            if self.store.delete_base_person(id, &entry).await? {
+                Ok(())
+            } else {
+                Err(unknown(id))
+            }
         }
+        .await;
+        self.refused(&entry, result).await
     }
 
     pub async fn base_person(&self, id: &str) -> Result<BasePersonRow, ServiceError> {

@@ -1,6 +1,8 @@
 //! Calibrations: a user model generated from one fist (and, for raw gloves, the
 //! normalization poses), stored with the calibration so it outlives its base persons;
 //! the prepared form sessions and batch estimates use; and admission of a stream.
+use super::audit::action;
+use super::auth::{Caller, Principal};
 use super::base_persons::BaseSet;
 use super::enrollment::{TrialInput, enroll_model, prepare_trials};
 use super::input::{
@@ -20,7 +22,8 @@ use crate::estimation::{
     ObjectDims, Sensors, Smoothing, UserModel, adaptive_model, fixed_model, interpolate_model,
 };
 use crate::store::{
-    CalibrationMode, CalibrationRow, CalibrationSummary, NewCalibration, UsedBasePerson,
+    Audit, CalibrationMode, CalibrationRow, CalibrationSummary, Erased, NewCalibration,
+    UsedBasePerson,
 };
 use std::sync::Arc;
 
@@ -304,11 +307,33 @@ fn generate(
     }
 }
 
+/// What `POST /v1/calibrations/{id}/estimate` asks for.
+pub struct EstimateBatch<'a> {
+    pub frames: &'a [Sensors],
+    /// One per frame, when given.
+    pub splay: Option<&'a [Splay]>,
+    pub choice: &'a EstimatorChoice,
+    pub output: &'a Output,
+    pub hand: Handedness,
+}
+
 impl Service {
     /// Validates the request, generates the model of its mode and stores the result.
     pub async fn create_calibration(
         &self,
+        caller: &Caller,
         input: CalibrationInput,
+    ) -> Result<CalibrationRow, ServiceError> {
+        let entry = self.entry(caller, action::CALIBRATION_CREATE, None);
+        let result = self.create_calibration_as(caller, input, &entry).await;
+        self.refused(&entry, result).await
+    }
+
+    async fn create_calibration_as(
+        &self,
+        caller: &Caller,
+        input: CalibrationInput,
+        entry: &Audit,
     ) -> Result<CalibrationRow, ServiceError> {
         let user = Name::parse("user", input.user)?;
         if input.fist.is_empty() || input.fist.len() > MAX_FIST_FRAMES {
@@ -382,53 +407,133 @@ impl Service {
             })
             .collect::<Result<Vec<_>, ServiceError>>()?;
         super::check_finite("the generated model", &(&model, &used))?;
+        let entry = entry
+            .clone()
+            .with_detail(serde_json::json!({"user": user.as_str()}));
         let row = self
             .store
-            .insert_calibration(NewCalibration {
-                user: user.into_string(),
-                mode: input.mode,
-                base_persons: used,
-                model,
-                normalization,
-            })
+            .insert_calibration(
+                NewCalibration {
+                    user: user.into_string(),
+                    mode: input.mode,
+                    base_persons: used,
+                    model,
+                    normalization,
+                    owner: caller.principal.id.clone(),
+                },
+                &entry,
+            )
             .await?;
         tracing::info!(id = %row.id, user = %row.user, hand_size_cm = row.hand_size_cm, "calibration stored");
         // What was stored, read back, so POST and GET agree to the last bit.
-        self.calibration(&row.id).await
+        self.calibration(&caller.principal, &row.id).await
     }
 
-    pub async fn calibration(&self, id: &str) -> Result<CalibrationRow, ServiceError> {
+    /// A calibration the principal may see: one it does not is answered as one that
+    /// does not exist (404, not 403, which would confirm it does).
+    pub async fn calibration(
+        &self,
+        principal: &Principal,
+        id: &str,
+    ) -> Result<CalibrationRow, ServiceError> {
         self.store
             .get_calibration(id)
             .await?
+            .filter(|row| principal.may_see(row.owner.as_deref()))
             .ok_or_else(|| unknown(id))
     }
 
+    /// Newest first: the principal's own, or every one for the admin.
     pub async fn list_calibrations(
         &self,
+        principal: &Principal,
         user: Option<&str>,
         limit: Option<usize>,
     ) -> Result<Vec<CalibrationSummary>, ServiceError> {
         let limit = super::input::list_limit(limit)?;
-        Ok(self.store.list_calibrations(user, limit).await?)
+        Ok(self
+            .store
+            .list_calibrations(user, principal.owner_filter(), limit)
+            .await?)
     }
 
-    pub async fn delete_calibration(&self, id: &str) -> Result<(), ServiceError> {
-        if self.store.delete_calibration(id).await? {
-            self.forget_prepared(id);
-            Ok(())
-        } else {
-            Err(unknown(id))
+    pub async fn delete_calibration(&self, caller: &Caller, id: &str) -> Result<(), ServiceError> {
+        let entry = self.entry(caller, action::CALIBRATION_DELETE, Some(id));
+        let result = async {
+            self.calibration_must_exist(&caller.principal, id).await?;
+            if self.store.delete_calibration(id, &entry).await? {
+                self.forget_prepared(id);
+                Ok(())
+            } else {
+                Err(unknown(id))
+            }
+        }
+        .await;
+        self.refused(&entry, result).await
+    }
+
+    /// Refuses an id that names no calibration the principal may see (one indexed
+    /// read).
+    pub async fn calibration_must_exist(
+        &self,
+        principal: &Principal,
+        id: &str,
+    ) -> Result<(), ServiceError> {
+        match self.store.calibration_access(id).await? {
+            Some((_, owner)) if principal.may_see(owner.as_deref()) => Ok(()),
+            _ => Err(unknown(id)),
         }
     }
 
-    /// Refuses an id that names no calibration (one indexed read).
-    pub async fn calibration_must_exist(&self, id: &str) -> Result<(), ServiceError> {
-        if self.store.calibration_exists(id).await? {
-            Ok(())
-        } else {
-            Err(unknown(id))
+    /// Erases a user's calibrations (the caller's only, for a client; every one for
+    /// the admin) and their session records, in one transaction with its audit entry;
+    /// the streams of those calibrations here are closed. Erasing a user with nothing
+    /// stored erases nothing and says so.
+    pub async fn erase_user(&self, caller: &Caller, user: &str) -> Result<Erased, ServiceError> {
+        let entry = self.entry(caller, action::USER_ERASE, Some(user));
+        let result = async {
+            let user = Name::parse("user", user)?;
+            let erased = self
+                .store
+                .erase_user(user.as_str(), caller.principal.owner_filter(), &entry)
+                .await?;
+            for id in &erased.calibrations {
+                self.forget_prepared(id);
+            }
+            self.sessions.close_for_calibrations(&erased.calibrations);
+            tracing::info!(
+                calibrations = erased.calibrations.len(),
+                sessions = erased.sessions,
+                "user erased"
+            );
+            Ok(erased)
         }
+        .await;
+        self.refused(&entry, result).await
+    }
+
+    /// A stream ticket for a calibration the principal may see, issued to them.
+    pub async fn issue_ticket(
+        &self,
+        principal: &Principal,
+        id: &str,
+    ) -> Result<super::tickets::Ticket, ServiceError> {
+        self.calibration_must_exist(principal, id).await?;
+        Ok(self.tickets.issue(id, principal))
+    }
+
+    /// The principal a stream ticket was issued to, once; refused when its stored
+    /// token has been revoked since.
+    pub async fn redeem_ticket(&self, id: &str, ticket: &str) -> Result<Principal, ServiceError> {
+        let principal = self.tickets.redeem(id, ticket)?;
+        if let Some(token) = &principal.token_id
+            && !self.store.token_is_live(token).await?
+        {
+            return Err(ServiceError::Forbidden(
+                "the stream ticket was issued for a token that has been revoked".into(),
+            ));
+        }
+        Ok(principal)
     }
 
     /// Drops every prepared revision of a calibration kept here.
@@ -442,11 +547,18 @@ impl Service {
     /// changed its model by an enrollment), which is one indexed read: a changed
     /// calibration is prepared anew, and what was prepared before stays with the
     /// streams that hold it.
-    pub async fn prepared(&self, id: &str) -> Result<Arc<PreparedCalibration>, ServiceError> {
-        let Some(revision) = self.store.calibration_revision(id).await? else {
+    pub async fn prepared(
+        &self,
+        principal: &Principal,
+        id: &str,
+    ) -> Result<Arc<PreparedCalibration>, ServiceError> {
+        let Some((revision, owner)) = self.store.calibration_access(id).await? else {
             self.forget_prepared(id);
             return Err(unknown(id));
         };
+        if !principal.may_see(owner.as_deref()) {
+            return Err(unknown(id));
+        }
         self.models
             .get_or_insert_async(&(id.to_string(), revision), async {
                 let row = self
@@ -467,12 +579,9 @@ impl Service {
     /// with the frame's `splay` when given (one per frame).
     pub async fn estimate(
         &self,
+        principal: &Principal,
         id: &str,
-        frames: &[Sensors],
-        splay: Option<&[Splay]>,
-        choice: &EstimatorChoice,
-        output: &Output,
-        hand: Handedness,
+        batch: EstimateBatch<'_>,
     ) -> Result<
         (
             Arc<PreparedCalibration>,
@@ -481,6 +590,13 @@ impl Service {
         ),
         ServiceError,
     > {
+        let EstimateBatch {
+            frames,
+            splay,
+            choice,
+            output,
+            hand,
+        } = batch;
         if frames.is_empty() || frames.len() > MAX_ESTIMATE_FRAMES {
             return Err(ServiceError::invalid(format!(
                 "frames has {} entries; it needs 1 to {MAX_ESTIMATE_FRAMES}",
@@ -499,7 +615,7 @@ impl Service {
                 super::output::check_splay(format_args!("frame {i}"), s)?;
             }
         }
-        let cal = self.prepared(id).await?;
+        let cal = self.prepared(principal, id).await?;
         let shaper = if output.is_default() && hand == Handedness::default() {
             cal.shaper.clone()
         } else {
@@ -530,9 +646,10 @@ impl Service {
     pub async fn admit_stream(
         &self,
         id: &str,
+        principal: &Principal,
     ) -> Result<(Arc<PreparedCalibration>, Slot), ServiceError> {
-        let calibration = self.prepared(id).await?;
-        let slot = self.sessions.admit(id).map_err(|r| match r {
+        let calibration = self.prepared(principal, id).await?;
+        let slot = self.sessions.admit(id, principal).map_err(|r| match r {
             Refused::Full { max } => ServiceError::TooManySessions { max },
             Refused::ShuttingDown => {
                 ServiceError::Unavailable("the server is shutting down".into())

@@ -13,6 +13,8 @@
 //! they keep prepared ([`Service::prepared`]), so every session or estimate that starts
 //! after the update uses the new model, on every server on the database; streams open
 //! before keep the model they started with.
+use super::audit::action;
+use super::auth::Caller;
 use super::input::{MAX_ENROLL_TRIALS, MAX_ESTIMATE_FRAMES, normalize_frame};
 use super::{Service, ServiceError};
 use crate::estimation::enrollment::{EnrollmentSummary, EnrollmentTrial, enroll};
@@ -110,11 +112,24 @@ impl Service {
     /// header): the calibration as stored after, and the trials per motion it now holds.
     pub async fn enroll_calibration(
         &self,
+        caller: &Caller,
         id: &str,
         trials: Vec<TrialInput>,
     ) -> Result<(CalibrationRow, EnrollmentSummary), ServiceError> {
+        let entry = self.entry(caller, action::CALIBRATION_ENROLL, Some(id));
+        let result = self.enroll_as(caller, id, trials, &entry).await;
+        self.refused(&entry, result).await
+    }
+
+    async fn enroll_as(
+        &self,
+        caller: &Caller,
+        id: &str,
+        trials: Vec<TrialInput>,
+        entry: &crate::store::Audit,
+    ) -> Result<(CalibrationRow, EnrollmentSummary), ServiceError> {
         for _ in 0..ATTEMPTS {
-            let row = self.calibration(id).await?;
+            let row = self.calibration(&caller.principal, id).await?;
             let prepared = prepare_trials(&trials, row.normalization.as_ref())?;
             let (model, summary) = enroll_model(row.model, prepared).await?;
             let updated = self
@@ -127,13 +142,14 @@ impl Service {
                         model,
                         from_revision: row.revision,
                     },
+                    entry,
                 )
                 .await?;
             if updated {
                 // This server's older revisions go now; other servers see the revision.
                 self.forget_prepared(id);
                 tracing::info!(id, "calibration enrolled");
-                return Ok((self.calibration(id).await?, summary));
+                return Ok((self.calibration(&caller.principal, id).await?, summary));
             }
         }
         Err(ServiceError::Conflict(format!(

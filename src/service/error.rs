@@ -146,7 +146,8 @@ impl ServiceError {
                 ..p(C::Unavailable, d.clone())
             },
             ServiceError::Store(StoreError::DuplicateName(_))
-            | ServiceError::Store(StoreError::DuplicateHandSize { .. }) => {
+            | ServiceError::Store(StoreError::DuplicateHandSize { .. })
+            | ServiceError::Store(StoreError::DuplicateClient(_)) => {
                 p(C::Conflict, self.to_string())
             }
             // The database busy, full, unreachable or slow: retrying can help, so say

@@ -5,10 +5,12 @@
 //! ([`calibrations`]), enrollment of a user's own trials ([`enrollment`]), live sessions and their records ([`sessions`]), stream tickets
 //! ([`tickets`]) and the bundled profiles ([`bundled`]). Its one error type,
 //! [`ServiceError`], becomes what a client sees in one place ([`ServiceError::problem`]).
+pub mod audit;
 pub mod auth;
 pub mod base_persons;
 pub mod bundled;
 pub mod calibrations;
+pub mod clients;
 pub mod enrollment;
 pub mod error;
 pub mod input;
@@ -28,7 +30,7 @@ use std::sync::{Arc, Mutex};
 pub struct Service {
     pub store: Store,
     pub metrics: Arc<Metrics>,
-    pub tokens: auth::Tokens,
+    pub access: auth::Access,
     pub tickets: tickets::Tickets,
     pub sessions: sessions::Sessions,
     pub recorder: sessions::Recorder,
@@ -42,7 +44,12 @@ impl Service {
     /// The service over an open store. Starts the session recorder on the current runtime.
     pub fn new(config: &Config, store: Store, metrics: Arc<Metrics>) -> Service {
         Service {
-            tokens: auth::Tokens::new(config.admin_token.clone(), config.client_tokens.clone()),
+            access: auth::Access::new(
+                &config.admin_token,
+                // Checked when the configuration was validated.
+                &auth::configured_clients(&config.client_tokens).unwrap_or_default(),
+                store.clone(),
+            ),
             tickets: tickets::Tickets::new(&config.admin_token),
             sessions: sessions::Sessions::new(config.max_sessions),
             recorder: sessions::Recorder::start(store.clone()),

@@ -33,6 +33,34 @@ struct Entry {
     calibration_id: String,
     started_at: String,
     counters: Arc<Counters>,
+    client: Option<String>,
+    token_id: Option<String>,
+    ending: Arc<Ending>,
+}
+
+/// Close code of a stream whose credential was revoked (its token, or its client).
+pub const CLOSE_REVOKED: u16 = 4001;
+/// Close code of a stream whose calibration was erased (`DELETE /v1/users/{user}`).
+pub const CLOSE_ERASED: u16 = 4004;
+
+/// Asks one session to close with a code of its own (a revocation, an erasure).
+#[derive(Default)]
+pub struct Ending {
+    token: CancellationToken,
+    code: std::sync::OnceLock<u16>,
+}
+
+impl Ending {
+    fn end(&self, code: u16) {
+        let _ = self.code.set(code);
+        self.token.cancel();
+    }
+
+    /// Resolves with the close code once the session is asked to close.
+    pub async fn ended(&self) -> u16 {
+        self.token.cancelled().await;
+        self.code.get().copied().unwrap_or(CLOSE_REVOKED)
+    }
 }
 
 /// Counters a session updates as it goes, read by [`Sessions::live`].
@@ -49,6 +77,8 @@ pub struct LiveSession {
     pub started_at: String,
     pub frames: u64,
     pub errors: u64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub client: Option<String>,
 }
 
 /// Why a new session was not admitted.
@@ -67,6 +97,9 @@ pub struct Slot {
     pub calibration_id: String,
     pub started_at: String,
     pub counters: Arc<Counters>,
+    /// The principal that opened it.
+    pub client: Option<String>,
+    pub ending: Arc<Ending>,
 }
 
 impl Sessions {
@@ -86,8 +119,13 @@ impl Sessions {
         self.inner.live.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    /// Takes a place for a new session of `calibration_id`, or says why not.
-    pub fn admit(&self, calibration_id: &str) -> Result<Slot, Refused> {
+    /// Takes a place for a new session of `calibration_id` opened by `principal`, or
+    /// says why not.
+    pub fn admit(
+        &self,
+        calibration_id: &str,
+        principal: &super::auth::Principal,
+    ) -> Result<Slot, Refused> {
         if self.inner.shutdown.is_cancelled() {
             return Err(Refused::ShuttingDown);
         }
@@ -100,12 +138,16 @@ impl Sessions {
         let id = uuid::Uuid::new_v4().to_string();
         let started_at = now_rfc3339();
         let counters = Arc::new(Counters::default());
+        let ending = Arc::new(Ending::default());
         live.insert(
             id.clone(),
             Entry {
                 calibration_id: calibration_id.to_string(),
                 started_at: started_at.clone(),
                 counters: counters.clone(),
+                client: principal.id.clone(),
+                token_id: principal.token_id.clone(),
+                ending: ending.clone(),
             },
         );
         self.inner.count.send_replace(live.len());
@@ -115,7 +157,33 @@ impl Sessions {
             calibration_id: calibration_id.to_string(),
             started_at,
             counters,
+            client: principal.id.clone(),
+            ending,
         })
+    }
+
+    /// Asks the sessions opened with any of these tokens to close (revoked); how many.
+    pub fn close_for_tokens(&self, token_ids: &[String]) -> usize {
+        self.close_where(CLOSE_REVOKED, |e| {
+            e.token_id.as_ref().is_some_and(|t| token_ids.contains(t))
+        })
+    }
+
+    /// Asks the sessions of these calibrations to close (erased); how many.
+    pub fn close_for_calibrations(&self, calibration_ids: &[String]) -> usize {
+        self.close_where(CLOSE_ERASED, |e| {
+            calibration_ids.contains(&e.calibration_id)
+        })
+    }
+
+    fn close_where(&self, code: u16, which: impl Fn(&Entry) -> bool) -> usize {
+        let live = self.lock();
+        let mut n = 0;
+        for e in live.values().filter(|e| which(e)) {
+            e.ending.end(code);
+            n += 1;
+        }
+        n
     }
 
     pub fn live(&self) -> Vec<LiveSession> {
@@ -128,6 +196,7 @@ impl Sessions {
                 started_at: e.started_at.clone(),
                 frames: e.counters.frames.load(Ordering::Relaxed),
                 errors: e.counters.errors.load(Ordering::Relaxed),
+                client: e.client.clone(),
             })
             .collect();
         out.sort_by(|a, b| a.started_at.cmp(&b.started_at).then(a.id.cmp(&b.id)));
@@ -142,6 +211,11 @@ impl Sessions {
     /// Asks every live session to close with 1001 (going away); new ones are refused.
     pub fn shutdown(&self) {
         self.inner.shutdown.cancel();
+    }
+
+    /// Cancelled when the server shuts down.
+    pub fn shutdown_token(&self) -> &CancellationToken {
+        &self.inner.shutdown
     }
 
     /// Resolves when no session is live.
@@ -168,6 +242,7 @@ impl Slot {
             frames: self.counters.frames.load(Ordering::Relaxed),
             errors: self.counters.errors.load(Ordering::Relaxed),
             close_code: Some(close_code),
+            client: self.client.clone(),
         }
     }
 }
@@ -325,12 +400,34 @@ async fn write_records(
 mod tests {
     use super::*;
 
+    fn anon() -> crate::service::auth::Principal {
+        crate::service::auth::Principal::anonymous()
+    }
+
+    #[tokio::test]
+    async fn revoked_tokens_and_erased_calibrations_end_their_sessions() {
+        let s = Sessions::new(4);
+        let with_token = crate::service::auth::Principal {
+            token_id: Some("t1".into()),
+            id: Some("a".into()),
+            ..anon()
+        };
+        let a = s.admit("c1", &with_token).unwrap();
+        let b = s.admit("c2", &anon()).unwrap();
+        assert_eq!(s.close_for_tokens(&["t2".into()]), 0);
+        assert_eq!(s.close_for_tokens(&["t1".into()]), 1);
+        assert_eq!(a.ending.ended().await, CLOSE_REVOKED);
+        assert_eq!(a.record(CLOSE_REVOKED).client.as_deref(), Some("a"));
+        assert_eq!(s.close_for_calibrations(&["c2".into()]), 1);
+        assert_eq!(b.ending.ended().await, CLOSE_ERASED);
+    }
+
     #[tokio::test]
     async fn admits_up_to_max_and_frees_on_drop() {
         let s = Sessions::new(2);
-        let a = s.admit("c1").unwrap();
-        let b = s.admit("c2").unwrap();
-        assert_eq!(s.admit("c3").err(), Some(Refused::Full { max: 2 }));
+        let a = s.admit("c1", &anon()).unwrap();
+        let b = s.admit("c2", &anon()).unwrap();
+        assert_eq!(s.admit("c3", &anon()).err(), Some(Refused::Full { max: 2 }));
         assert_eq!(s.count(), 2);
         a.counters.frames.fetch_add(3, Ordering::Relaxed);
         let live = s.live();
@@ -340,7 +437,7 @@ mod tests {
         assert_eq!((rec.frames, rec.close_code), (3, Some(1000)));
         drop(a);
         assert_eq!(s.count(), 1);
-        let c = s.admit("c3").unwrap();
+        let c = s.admit("c3", &anon()).unwrap();
         drop((b, c));
         tokio::time::timeout(Duration::from_secs(1), s.closed())
             .await
@@ -350,10 +447,10 @@ mod tests {
     #[tokio::test]
     async fn shutdown_refuses_new_sessions_and_signals_live_ones() {
         let s = Sessions::new(4);
-        let a = s.admit("c").unwrap();
+        let a = s.admit("c", &anon()).unwrap();
         s.shutdown();
         assert!(a.shutdown_token().is_cancelled());
-        assert_eq!(s.admit("c").err(), Some(Refused::ShuttingDown));
+        assert_eq!(s.admit("c", &anon()).err(), Some(Refused::ShuttingDown));
         let waiter = tokio::spawn({
             let s = s.clone();
             async move { s.closed().await }

@@ -1,6 +1,7 @@
 //! Base persons: their profiles, fit diagnostics and names, the checks of name and hand
 //! size made in the same transaction as the write, and whether the database has ever
 //! held one (so bundled profiles are loaded once).
+use super::audit::Audit;
 use super::conn::{Lease, Row};
 use super::{BasePersonRow, BasePersonSummary, Lock, Store, StoreError, from_json, to_json};
 use crate::clock::now_rfc3339;
@@ -148,13 +149,20 @@ impl Store {
         Ok(rows)
     }
 
+    /// One base person, with its audit entry in the same transaction.
     pub async fn insert_base_person(
         &self,
         profile: BasePerson,
         diagnostics: Option<FitDiagnostics>,
+        audit: &Audit,
     ) -> Result<BasePersonRow, StoreError> {
-        let mut rows = self.insert_base_persons(&[(profile, diagnostics)]).await?;
-        Ok(rows.remove(0))
+        self.write(Lock::BasePersons, async |c| {
+            let mut rows = Self::insert_rows(c, &[(profile, diagnostics)]).await?;
+            let row = rows.remove(0);
+            audit.write_in(c, Some(&row.id)).await?;
+            Ok(row)
+        })
+        .await
     }
 
     /// Replaces a base person's profile; `None` when there is no such id.
@@ -163,6 +171,7 @@ impl Store {
         id: &str,
         profile: BasePerson,
         diagnostics: Option<FitDiagnostics>,
+        audit: &Audit,
     ) -> Result<Option<BasePersonRow>, StoreError> {
         self.write(Lock::BasePersons, async |c| {
             let found = c
@@ -197,19 +206,23 @@ impl Store {
             .execute()
             .await
             .map_err(name_taken(&row.name))?;
+            audit.write_in(c, None).await?;
             Ok(Some(row))
         })
         .await
     }
 
     /// True when a base person was deleted.
-    pub async fn delete_base_person(&self, id: &str) -> Result<bool, StoreError> {
+    pub async fn delete_base_person(&self, id: &str, audit: &Audit) -> Result<bool, StoreError> {
         self.write(Lock::BasePersons, async |c| {
             let n = c
                 .query("DELETE FROM base_persons WHERE id = $1")
                 .bind(id)
                 .execute()
                 .await?;
+            if n > 0 {
+                audit.write_in(c, None).await?;
+            }
             Ok(n > 0)
         })
         .await
@@ -232,7 +245,12 @@ impl Store {
 
     /// A new name for a base person, its profile's name with it; `None` when there is
     /// no such id. The profile's numbers and the fit diagnostics are kept as they are.
-    pub async fn rename_base_person(&self, id: &str, name: &str) -> Result<Option<()>, StoreError> {
+    pub async fn rename_base_person(
+        &self,
+        id: &str,
+        name: &str,
+        audit: &Audit,
+    ) -> Result<Option<()>, StoreError> {
         self.write(Lock::BasePersons, async |c| {
             let found = c
                 .query("SELECT profile FROM base_persons WHERE id = $1")
@@ -264,6 +282,7 @@ impl Store {
             .execute()
             .await
             .map_err(name_taken(name))?;
+            audit.write_in(c, None).await?;
             Ok(Some(()))
         })
         .await

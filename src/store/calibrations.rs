@@ -1,6 +1,8 @@
 //! Calibrations: each user's generated model with the base persons it was made from,
 //! listed newest first; a model changed in place (an enrollment) bumps the row's
 //! `revision`, which servers compare to know a prepared model is still current.
+use super::audit::Audit;
+use super::records::Erased;
 use super::{
     CalibrationRow, CalibrationSummary, CalibrationUpdate, Lock, NewCalibration, Store, StoreError,
     from_json, to_json,
@@ -11,6 +13,7 @@ impl Store {
     pub async fn insert_calibration(
         &self,
         new: NewCalibration,
+        audit: &Audit,
     ) -> Result<CalibrationRow, StoreError> {
         let row = CalibrationRow {
             id: uuid::Uuid::new_v4().to_string(),
@@ -23,10 +26,11 @@ impl Store {
             normalization: new.normalization,
             created_at: now_rfc3339(),
             revision: 0,
+            owner: new.owner,
         };
         self.write(Lock::Rows, async |c| {
             c.query(
-                "INSERT INTO calibrations (id, \"user\", mode, hand_size_cm, extrapolated, base_persons, model, normalization, created_at) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9)",
+                "INSERT INTO calibrations (id, \"user\", mode, hand_size_cm, extrapolated, base_persons, model, normalization, created_at, owner) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10)",
             )
             .bind(row.id.as_str())
             .bind(row.user.as_str())
@@ -37,8 +41,10 @@ impl Store {
             .bind(to_json(&row.model))
             .bind(row.normalization.as_ref().map(to_json))
             .bind(row.created_at.as_str())
+            .bind(row.owner.as_deref())
             .execute()
             .await?;
+            audit.write_in(c, Some(&row.id)).await?;
             Ok(())
         })
         .await?;
@@ -50,7 +56,7 @@ impl Store {
             .read(async |c| {
                 Ok(c
                     .query(
-                        "SELECT id, \"user\", mode, hand_size_cm, extrapolated, base_persons, model, normalization, created_at, revision FROM calibrations WHERE id = $1",
+                        "SELECT id, \"user\", mode, hand_size_cm, extrapolated, base_persons, model, normalization, created_at, revision, owner FROM calibrations WHERE id = $1",
                     )
                     .bind(id)
                     .fetch_optional()
@@ -75,14 +81,16 @@ impl Store {
             extrapolated: r.get("extrapolated")?,
             created_at: r.get("created_at")?,
             revision: r.get("revision")?,
+            owner: r.get("owner")?,
             id,
         }))
     }
 
-    /// Newest first; `user` filters.
+    /// Newest first; `user` filters, and `owner` keeps one principal's only.
     pub async fn list_calibrations(
         &self,
         user: Option<&str>,
+        owner: Option<&str>,
         limit: usize,
     ) -> Result<Vec<CalibrationSummary>, StoreError> {
         let limit = i64::try_from(limit).unwrap_or(i64::MAX);
@@ -90,9 +98,10 @@ impl Store {
             .read(async |c| {
                 Ok(c
                     .query(
-                        "SELECT id, \"user\", mode, hand_size_cm, extrapolated, normalization IS NOT NULL AS raw_frames, created_at FROM calibrations WHERE ($1 IS NULL OR \"user\" = $1) ORDER BY created_at DESC, id LIMIT $2",
+                        "SELECT id, \"user\", mode, hand_size_cm, extrapolated, normalization IS NOT NULL AS raw_frames, created_at, owner FROM calibrations WHERE ($1 IS NULL OR \"user\" = $1) AND ($2 IS NULL OR owner = $2) ORDER BY created_at DESC, id LIMIT $3",
                     )
                     .bind(user)
+                    .bind(owner)
                     .bind(limit)
                     .fetch_all()
                     .await?)
@@ -109,20 +118,74 @@ impl Store {
                     extrapolated: r.get("extrapolated")?,
                     raw_frames: r.get("raw_frames")?,
                     created_at: r.get("created_at")?,
+                    owner: r.get("owner")?,
                     id,
                 })
             })
             .collect()
     }
 
-    pub async fn delete_calibration(&self, id: &str) -> Result<bool, StoreError> {
+    /// Deletes a calibration, with its audit entry; false when there was none.
+    pub async fn delete_calibration(&self, id: &str, audit: &Audit) -> Result<bool, StoreError> {
         self.write(Lock::Rows, async |c| {
             let n = c
                 .query("DELETE FROM calibrations WHERE id = $1")
                 .bind(id)
                 .execute()
                 .await?;
+            if n > 0 {
+                audit.write_in(c, None).await?;
+            }
             Ok(n > 0)
+        })
+        .await
+    }
+
+    /// Deletes a user's calibrations (only `owner`'s, when given) and the records of
+    /// their sessions, with the audit entry (whose detail says how much), in one
+    /// transaction.
+    pub async fn erase_user(
+        &self,
+        user: &str,
+        owner: Option<&str>,
+        audit: &Audit,
+    ) -> Result<Erased, StoreError> {
+        self.write(Lock::Rows, async |c| {
+            let ids: Vec<String> = c
+                .query("SELECT id FROM calibrations WHERE \"user\" = $1 AND ($2 IS NULL OR owner = $2) ORDER BY created_at, id")
+                .bind(user)
+                .bind(owner)
+                .fetch_all()
+                .await?
+                .iter()
+                .map(|r| r.get("id"))
+                .collect::<Result<_, _>>()?;
+            let mut sessions = 0;
+            for id in &ids {
+                sessions += c
+                    .query("DELETE FROM sessions WHERE calibration_id = $1")
+                    .bind(id.as_str())
+                    .execute()
+                    .await?;
+                c.query("DELETE FROM calibrations WHERE id = $1")
+                    .bind(id.as_str())
+                    .execute()
+                    .await?;
+            }
+            let erased = Erased {
+                user: user.to_string(),
+                calibrations: ids,
+                sessions,
+            };
+            audit
+                .clone()
+                .with_detail(serde_json::json!({
+                    "calibrations": erased.calibrations,
+                    "sessions": erased.sessions,
+                }))
+                .write_in(c, None)
+                .await?;
+            Ok(erased)
         })
         .await
     }
@@ -130,22 +193,28 @@ impl Store {
     /// True when a calibration with this id is stored (one read of the primary key's
     /// index), so a server can check a calibration it keeps prepared is still there.
     pub async fn calibration_exists(&self, id: &str) -> Result<bool, StoreError> {
-        Ok(self.calibration_revision(id).await?.is_some())
+        Ok(self.calibration_access(id).await?.is_some())
     }
 
-    /// The stored calibration's revision, `None` when there is none with this id (one
-    /// read by the primary key), so a server can check a model it keeps prepared is
-    /// still there and still current.
-    pub async fn calibration_revision(&self, id: &str) -> Result<Option<i64>, StoreError> {
+    /// The stored calibration's revision and owner, `None` when there is none with
+    /// this id (one read by the primary key), so a server can check a model it keeps
+    /// prepared is still there, still current, and the caller's to use.
+    pub async fn calibration_access(
+        &self,
+        id: &str,
+    ) -> Result<Option<(i64, Option<String>)>, StoreError> {
         let row = self
             .read(async |c| {
-                Ok(c.query("SELECT revision FROM calibrations WHERE id = $1")
-                    .bind(id)
-                    .fetch_optional()
-                    .await?)
+                Ok(
+                    c.query("SELECT revision, owner FROM calibrations WHERE id = $1")
+                        .bind(id)
+                        .fetch_optional()
+                        .await?,
+                )
             })
             .await?;
-        row.map(|r| Ok(r.get("revision")?)).transpose()
+        row.map(|r| Ok((r.get("revision")?, r.get("owner")?)))
+            .transpose()
     }
 
     /// Replaces a calibration's model (and mode, base persons, hand size) in one
@@ -156,6 +225,7 @@ impl Store {
         &self,
         id: &str,
         update: CalibrationUpdate,
+        audit: &Audit,
     ) -> Result<bool, StoreError> {
         self.write(Lock::Rows, async |c| {
             let n = c
@@ -171,6 +241,9 @@ impl Store {
                 .bind(update.from_revision)
                 .execute()
                 .await?;
+            if n == 1 {
+                audit.write_in(c, None).await?;
+            }
             Ok(n == 1)
         })
         .await

@@ -82,6 +82,9 @@ pub enum StoreError {
         "base person {name:?} has the same hand size ({hand_size_cm} cm); hand sizes of base persons must differ by at least {MIN_HAND_SIZE_GAP_CM} cm"
     )]
     DuplicateHandSize { name: String, hand_size_cm: f64 },
+    /// Client names are unique, deleted clients' included (their entries name them).
+    #[error("a client named {0:?} exists already")]
+    DuplicateClient(String),
     #[error("{}", kind.detail())]
     Unavailable {
         kind: Unavailable,
@@ -96,6 +99,13 @@ pub enum StoreError {
         id: String,
         #[source]
         source: serde_json::Error,
+    },
+    /// A stored value outside what the schema allows.
+    #[error("stored {what} {id} holds {detail}, which is not allowed")]
+    Invalid {
+        what: &'static str,
+        id: String,
+        detail: String,
     },
     #[error("the stored model of calibration {id} cannot be prepared")]
     Model {
@@ -121,7 +131,9 @@ impl StoreError {
     pub(super) fn is_refusal(&self) -> bool {
         matches!(
             self,
-            StoreError::DuplicateName(_) | StoreError::DuplicateHandSize { .. }
+            StoreError::DuplicateName(_)
+                | StoreError::DuplicateHandSize { .. }
+                | StoreError::DuplicateClient(_)
         )
     }
 

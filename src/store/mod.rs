@@ -12,28 +12,34 @@
 //! connection that failed is closed and the next operation opens a fresh one.
 //! [`Store::readiness`] says whether writes can succeed now.
 //!
-//! Session records are pruned to a [`Retention`] (age and number) by a task of the store.
+//! Session records and audit entries are pruned, each to its [`Retention`] (age and
+//! number), by a task of the store.
 //!
 //! One file per entity, each an `impl Store` of its queries: `base_persons`,
-//! `calibrations`, `sessions` (records and their pruning) and `health` (readiness
-//! and the write probe); this file holds what they share: opening, the backends, and
+//! `calibrations`, `sessions` (records and their pruning), `principals` (clients and
+//! their hashed tokens), `audit` (the audit log, whose entries of changes go in the
+//! changes' own transactions) and `health` (readiness and the write probe); this file holds what they share: opening, the backends, and
 //! the read and write wrappers with their deadline.
+pub mod audit;
 mod base_persons;
 mod calibrations;
 mod conn;
 mod error;
 mod health;
 pub mod postgres;
+pub mod principals;
 mod records;
 mod schema;
 mod sessions;
 pub mod sqlite;
 
+pub use audit::{AUDIT_RETENTION, Actor, Audit, AuditQuery, AuditRecord};
 pub use error::{StoreError, Unavailable};
 pub use health::{PING_DEADLINE, PROBE_DEADLINE};
+pub use principals::{ClientRow, ClientScope, Revocations, TokenOwner, TokenRow};
 pub use records::{
     BasePersonRow, BasePersonSummary, CalibrationMode, CalibrationRow, CalibrationSummary,
-    CalibrationUpdate, NewCalibration, UsedBasePerson,
+    CalibrationUpdate, Erased, NewCalibration, UsedBasePerson,
 };
 pub use sessions::{Retention, SessionRecord};
 
@@ -58,6 +64,7 @@ struct Inner {
     backend: Backend,
     health: Health,
     retention: Retention,
+    audit_retention: Retention,
     stop: CancellationToken,
 }
 
@@ -119,6 +126,15 @@ impl Store {
     /// [`Store::open`] with a retention of session records of its own. Starts the task
     /// that prunes them, so it must run inside a Tokio runtime.
     pub async fn open_with(database_url: &str, retention: Retention) -> Result<Store, StoreError> {
+        Store::open_with_retentions(database_url, retention, AUDIT_RETENTION).await
+    }
+
+    /// [`Store::open_with`], with a retention of audit entries of its own too.
+    pub async fn open_with_retentions(
+        database_url: &str,
+        retention: Retention,
+        audit_retention: Retention,
+    ) -> Result<Store, StoreError> {
         let url = database_url.trim();
         let backend = if url.starts_with("sqlite:") {
             Backend::Sqlite(sqlite::SqliteBackend::open(url).await?)
@@ -139,6 +155,7 @@ impl Store {
                 backend,
                 health: Health::default(),
                 retention,
+                audit_retention,
                 stop: CancellationToken::new(),
             }),
         };

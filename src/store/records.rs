@@ -66,6 +66,8 @@ pub struct NewCalibration {
     pub base_persons: Vec<UsedBasePerson>,
     pub model: UserModel,
     pub normalization: Option<Normalization>,
+    /// The principal creating it; `None` in the open mode.
+    pub owner: Option<String>,
 }
 
 /// A stored calibration.
@@ -82,6 +84,9 @@ pub struct CalibrationRow {
     pub created_at: String,
     /// 0 when made, bumped by every change of the model in place (an enrollment).
     pub revision: i64,
+    /// The principal that created it; `None` when made in the open mode or before
+    /// principals were stored.
+    pub owner: Option<String>,
 }
 
 /// A new model for a stored calibration, made from the revision it was read at.
@@ -106,4 +111,16 @@ pub struct CalibrationSummary {
     /// True when the calibration normalizes raw frames (it has a normalization).
     pub raw_frames: bool,
     pub created_at: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub owner: Option<String>,
+}
+
+/// What erasing a user's data removed.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Erased {
+    pub user: String,
+    /// The ids of the calibrations deleted.
+    pub calibrations: Vec<String>,
+    /// The number of session records deleted.
+    pub sessions: u64,
 }

@@ -43,6 +43,9 @@ pub struct SessionRecord {
     pub errors: u64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub close_code: Option<u16>,
+    /// The principal that opened it; absent in the open mode.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub client: Option<String>,
 }
 
 impl Store {
@@ -51,7 +54,7 @@ impl Store {
     pub async fn record_session(&self, rec: &SessionRecord) -> Result<(), StoreError> {
         self.write(Lock::Rows, async |c| {
             c.query(
-                "INSERT INTO sessions (id, calibration_id, started_at, ended_at, frames, errors, close_code) VALUES ($1, $2, $3, $4, $5, $6, $7) ON CONFLICT (id) DO NOTHING",
+                "INSERT INTO sessions (id, calibration_id, started_at, ended_at, frames, errors, close_code, client) VALUES ($1, $2, $3, $4, $5, $6, $7, $8) ON CONFLICT (id) DO NOTHING",
             )
             .bind(rec.id.as_str())
             .bind(rec.calibration_id.as_str())
@@ -60,6 +63,7 @@ impl Store {
             .bind(i64::try_from(rec.frames).unwrap_or(i64::MAX))
             .bind(i64::try_from(rec.errors).unwrap_or(i64::MAX))
             .bind(rec.close_code.map(i64::from))
+            .bind(rec.client.as_deref())
             .execute()
             .await?;
             Ok(())
@@ -74,7 +78,7 @@ impl Store {
             .read(async |c| {
                 Ok(c
                     .query(
-                        "SELECT id, calibration_id, started_at, ended_at, frames, errors, close_code FROM sessions ORDER BY ended_at DESC, id LIMIT $1",
+                        "SELECT id, calibration_id, started_at, ended_at, frames, errors, close_code, client FROM sessions ORDER BY ended_at DESC, id LIMIT $1",
                     )
                     .bind(limit)
                     .fetch_all()
@@ -94,6 +98,7 @@ impl Store {
                     frames: frames.max(0) as u64,
                     errors: errors.max(0) as u64,
                     close_code: close_code.and_then(|c| u16::try_from(c).ok()),
+                    client: r.get("client")?,
                 })
             })
             .collect()
@@ -194,6 +199,9 @@ pub(super) async fn prune_periodically(store: Weak<Inner>, stop: CancellationTok
         let store = Store { inner };
         if let Err(e) = store.prune_sessions().await {
             tracing::warn!(error = %crate::error_chain::chain(&e), "session records could not be pruned; trying again later");
+        }
+        if let Err(e) = store.prune_audit().await {
+            tracing::warn!(error = %crate::error_chain::chain(&e), "audit entries could not be pruned; trying again later");
         }
     }
 }

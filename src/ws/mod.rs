@@ -12,7 +12,7 @@
 //! of the `Host` the request names: a page the server served) or one of
 //! `--allowed-origins` (403; compared after normalizing case and default ports; a
 //! request without `Origin` is not from a browser and is allowed); the calibration
-//! must exist (404); fewer than `--max-sessions` sessions may be live (503 `too_many_sessions`, also while the
+//! must exist and be the caller's to see (404 otherwise, as if it did not exist); fewer than `--max-sessions` sessions may be live (503 `too_many_sessions`, also while the
 //! server shuts down); the request must be a WebSocket upgrade (400).
 //!
 //! Close codes a session ends with (recorded in `GET /v1/sessions`; this table and the
@@ -28,6 +28,8 @@
 //! | 1007 | a text message that is not UTF-8 |
 //! | 1008 | policy: silent for twice `--ws-idle-timeout` (it is pinged after one), or not reading its answers (more than `--ws-send-queue` answers waiting) |
 //! | 1009 | a message over `--ws-max-message` bytes (64 KiB by default) |
+//! | 4001 | the credential the stream was opened with was revoked (its token, or its client deleted): at once on the server that revoked it, within half a second on the others |
+//! | 4004 | the stream's calibration was erased (`DELETE /v1/users/{user}`) |
 //!
 //! Bad frames, binary messages included, never close the session: each gets an error
 //! frame. Flow control: the server answers every frame before reading much further, so

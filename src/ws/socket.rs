@@ -8,7 +8,7 @@ use crate::problem::Problem;
 use crate::service::ServiceError;
 use crate::service::auth::Presented;
 use crate::service::calibrations::PreparedCalibration;
-use crate::service::sessions::Slot;
+use crate::service::sessions::{CLOSE_ERASED, Slot};
 use crate::state::AppState;
 use axum::extract::ws::{
     CloseFrame, Message, WebSocket, WebSocketUpgrade, close_code,
@@ -83,8 +83,8 @@ async fn admit(
     let query = axum::extract::Query::<StreamQuery>::try_from_uri(uri)
         .map_err(|e| Problem::invalid_input(format!("query: {}", e.body_text())))?;
     let service = &state.service;
-    let allowed = match &query.ticket {
-        Some(ticket) => service.tickets.redeem(id, ticket),
+    let principal = match &query.ticket {
+        Some(ticket) => service.redeem_ticket(id, ticket).await,
         None => {
             let presented = match Presented::from_authorization(
                 headers.get(header::AUTHORIZATION).map(|v| v.as_bytes()),
@@ -95,10 +95,10 @@ async fn admit(
                 },
                 other => other,
             };
-            service.tokens.client(presented)
+            service.access.client(presented).await
         }
     };
-    allowed.map_err(|e| e.problem())?;
+    let principal = principal.map_err(|e| e.problem())?;
     if let Some(origin) = headers.get(header::ORIGIN) {
         let given = origin.to_str().ok().and_then(|o| Origin::parse(o).ok());
         let host = headers.get(header::HOST).and_then(|h| h.to_str().ok());
@@ -114,7 +114,10 @@ async fn admit(
             .problem());
         }
     }
-    service.admit_stream(id).await.map_err(|e| e.problem())
+    service
+        .admit_stream(id, &principal)
+        .await
+        .map_err(|e| e.problem())
 }
 
 /// How a session ended: the close code to record and, when the server closes, the
@@ -139,6 +142,8 @@ enum Event {
     Eof,
     WriteFailed(axum::Error),
     Shutdown,
+    /// Asked to close: its credential revoked, its calibration erased.
+    Ended(u16),
     Timer,
 }
 
@@ -224,6 +229,9 @@ async fn drive(
     tokio::pin!(timer);
     let shutdown = slot.shutdown_token().cancelled();
     tokio::pin!(shutdown);
+    let ending = slot.ending.clone();
+    let ended = ending.ended();
+    tokio::pin!(ended);
     let mut unflushed = false;
 
     loop {
@@ -251,6 +259,9 @@ async fn drive(
             }
             if shutdown.as_mut().poll(cx).is_ready() {
                 return Poll::Ready(Event::Shutdown);
+            }
+            if let Poll::Ready(code) = ended.as_mut().poll(cx) {
+                return Poll::Ready(Event::Ended(code));
             }
             if timer.as_mut().poll(cx).is_ready() {
                 return Poll::Ready(Event::Timer);
@@ -315,6 +326,17 @@ async fn drive(
                 } else {
                     timer.as_mut().reset(last_seen + idle);
                 }
+            }
+            Event::Ended(code) => {
+                return End::ByServer {
+                    code,
+                    reason: if code == CLOSE_ERASED {
+                        "the calibration was erased"
+                    } else {
+                        "the credential was revoked"
+                    },
+                    handshake: true,
+                };
             }
             Event::Shutdown => {
                 // Frames that have already arrived are answered before the close, so a
@@ -421,15 +443,20 @@ mod tests {
             .map(|f| f.s)
             .collect();
         let model = fixed_model(std::slice::from_ref(&bp), 0, None, &fist).unwrap();
-        let row = store.insert_base_person(bp, None).await.unwrap();
+        let audit = crate::store::Audit::new(&Default::default(), "test", None);
+        let row = store.insert_base_person(bp, None, &audit).await.unwrap();
         let cal = store
-            .insert_calibration(NewCalibration {
-                user: "u".into(),
-                mode: CalibrationMode::Fixed(row.id),
-                base_persons: Vec::new(),
-                model,
-                normalization: None,
-            })
+            .insert_calibration(
+                NewCalibration {
+                    user: "u".into(),
+                    mode: CalibrationMode::Fixed(row.id),
+                    base_persons: Vec::new(),
+                    model,
+                    normalization: None,
+                    owner: None,
+                },
+                &audit,
+            )
             .await
             .unwrap();
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();

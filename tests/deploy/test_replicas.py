@@ -10,6 +10,10 @@ it, in this order, each bounded in time and starting by putting the stack right 
                 made through another, and once deleted through a third, by none; a
                 calibration deleted through one replica is refused by another that had
                 it prepared; a stream ticket from one replica opens a stream on another
+  test_revoke   a client token made through one replica works on all three; revoked
+                through another replica than the one holding its stream, it is refused
+                by all three on the next request, and its stream is closed with 4001,
+                within 2 s of the revocation
   test_kill     `docker kill` of the replica holding the most sessions, under
                 `handfit load --reconnect` through the balancer and writes made on that
                 replica: every session it held is open again within 2 s through
@@ -72,7 +76,7 @@ STAND_IN = os.environ.get("HANDFIT_REPLICAS_STAND_IN") or None
 needs_postgres = pytest.mark.skipif(STAND_IN is not None,
                                     reason="needs PostgreSQL; the replicas share an SQLite file here")
 # Seconds each case may take, setting the stack right before it included.
-LIMITS = {"cross": 120, "kill": 120, "rolling": 150, "pg-cut": 150, "pg-kill": 150, "load": 240}
+LIMITS = {"cross": 120, "revoke": 90, "kill": 120, "rolling": 150, "pg-cut": 150, "pg-kill": 150, "load": 240}
 SETUP_LIMIT = 180
 # A write refused for a lost database must come back within this (the store gives up
 # on an operation after 8 s).
@@ -636,6 +640,60 @@ def test_cross(stack, checks):
                        headers=["Connection: Upgrade", "Upgrade: websocket", "Sec-WebSocket-Version: 13",
                                 "Sec-WebSocket-Key: " + "dGhlIHNhbXBsZSBub25jZQ=="])
     checks.check(upgrade.status == 101, f"{b} opens a stream with it: 101", repr(upgrade))
+
+
+def test_revoke(stack, checks):
+    whole(stack)
+    from websockets.exceptions import ConnectionClosed
+    from websockets.sync.client import connect
+
+    reps = stack.replicas()
+    a, b, _ = reps
+    made = stack.on(a, "POST", "/v1/clients", {"name": f"revoke-{secrets.token_hex(6)}"})
+    checks.check(made.status == 201, f"a client made through {a}", repr(made))
+    client_id, token = made.json()["client"]["id"], made.json()["token"]
+    auth = [f"Authorization: Bearer {token['token']}"]
+    try:
+        cal = stack.on(b, "POST", "/v1/calibrations", {"user": "revoked", "fist": recording_fist("user-17.6")},
+                       auth=False, headers=auth)
+        checks.check(cal.status == 201, f"its calibration made through {b}", repr(cal))
+        cid = cal.json()["id"]
+        for r in reps:
+            got = stack.on(r, "GET", f"/v1/calibrations/{cid}", auth=False, headers=auth)
+            checks.check(got.status == 200, f"its token works on {r}", repr(got))
+        ws = connect(f"ws://127.0.0.1:{stack.port}/v1/calibrations/{cid}/stream",
+                     additional_headers={"Authorization": f"Bearer {token['token']}"},
+                     open_timeout=10, ping_interval=None, close_timeout=5)
+        ws.send(json.dumps({"seq": 1, "s": recording_fist("user-17.6")[0]}))
+        checks.check("angles" in json.loads(ws.recv(timeout=10)), "a stream on it through the balancer answers")
+        held = {r: stack.sessions_open(r) for r in reps}
+        holder = max(held, key=held.get)
+        revoker = next(r for r in reps if r != holder)
+        t0 = time.monotonic()
+        gone = stack.on(revoker, "DELETE", f"/v1/clients/{client_id}/tokens/{token['id']}")
+        checks.check(gone.status == 204, f"the token revoked through {revoker} (the stream is on {holder})", repr(gone))
+        for r in reps:
+            refused = stack.on(r, "GET", f"/v1/calibrations/{cid}", auth=False, headers=auth)
+            after = time.monotonic() - t0
+            checks.check(refused.status == 403 and after <= 2.0,
+                         f"{r} refuses it {after:.2f} s after the revocation was sent: 403", repr(refused))
+        code = None
+        try:
+            while time.monotonic() - t0 < 5:
+                ws.recv(timeout=5)
+        except ConnectionClosed as e:
+            code = e.rcvd.code if e.rcvd else None
+        closed = time.monotonic() - t0
+        ws.close()
+        checks.check(code == 4001 and closed <= 2.0,
+                     f"its stream on {holder} closed with {code} {closed:.2f} s after the revocation was sent")
+        checks.figure("revoke", f"revocation through {revoker}: stream on {holder} closed after {closed:.2f} s")
+    finally:
+        stack.on(a, "DELETE", f"/v1/clients/{client_id}")
+        # Without a live stored token the replicas are open again (the other cases
+        # stream without one).
+        wait_for(lambda: all(stack.on(r, "GET", "/v1/calibrations?limit=1", auth=False).status == 200 for r in reps),
+                 10, "the replicas open again once the client is deleted", poll=0.5)
 
 
 def hold_sessions(stack, n, seconds, extra=()):

@@ -21,6 +21,7 @@ mod joints_path;
 mod measured_hand_size;
 mod openapi;
 mod postgres;
+mod principals;
 mod readme;
 mod reconnect;
 mod shared_db;

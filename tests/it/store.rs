@@ -67,7 +67,13 @@ fn calibration(base: &BasePerson, base_id: &str, user: &str) -> NewCalibration {
         }],
         model,
         normalization: None,
+        owner: Some("o".into()),
     }
+}
+
+/// An audit entry for the store's own tests.
+fn audit() -> handfit::store::Audit {
+    handfit::store::Audit::new(&handfit::store::Actor::default(), "test", None)
 }
 
 fn session(id: &str, ended_at: &str) -> SessionRecord {
@@ -79,6 +85,7 @@ fn session(id: &str, ended_at: &str) -> SessionRecord {
         frames: 7,
         errors: 1,
         close_code: Some(1000),
+        client: Some("o".into()),
     }
 }
 
@@ -94,7 +101,7 @@ async fn base_persons_are_stored_whole_and_refused_alike() {
         // A hand size that is not a short decimal: read back to the last bit.
         let h = 17.0 + std::f64::consts::PI / 100.0;
         let a = store
-            .insert_base_person(profile("a", h), None)
+            .insert_base_person(profile("a", h), None, &audit())
             .await
             .unwrap();
         let got = store.get_base_person(&a.id).await.unwrap().unwrap();
@@ -104,12 +111,15 @@ async fn base_persons_are_stored_whole_and_refused_alike() {
         let v1 = store.base_persons_version().await.unwrap();
         assert!(v1 > v0, "{b}: an insert bumps the version");
 
-        match store.insert_base_person(profile("a", 20.0), None).await {
+        match store
+            .insert_base_person(profile("a", 20.0), None, &audit())
+            .await
+        {
             Err(StoreError::DuplicateName(n)) => assert_eq!(n, "a", "{b}"),
             other => panic!("{b}: {other:?}"),
         }
         match store
-            .insert_base_person(profile("near", h + 0.04), None)
+            .insert_base_person(profile("near", h + 0.04), None, &audit())
             .await
         {
             Err(StoreError::DuplicateHandSize { name, .. }) => assert_eq!(name, "a", "{b}"),
@@ -126,7 +136,7 @@ async fn base_persons_are_stored_whole_and_refused_alike() {
         );
 
         let c = store
-            .insert_base_person(profile("c", 12.5), None)
+            .insert_base_person(profile("c", 12.5), None, &audit())
             .await
             .unwrap();
         let list = store.list_base_persons().await.unwrap();
@@ -134,7 +144,7 @@ async fn base_persons_are_stored_whole_and_refused_alike() {
         assert_eq!(names, ["c", "a"], "{b}: by hand size");
 
         store
-            .rename_base_person(&c.id, "c2")
+            .rename_base_person(&c.id, "c2", &audit())
             .await
             .unwrap()
             .unwrap();
@@ -144,12 +154,18 @@ async fn base_persons_are_stored_whole_and_refused_alike() {
             ("c2", "c2")
         );
         assert!(matches!(
-            store.rename_base_person(&c.id, "a").await,
+            store.rename_base_person(&c.id, "a", &audit()).await,
             Err(StoreError::DuplicateName(_))
         ));
-        assert_eq!(store.rename_base_person("nope", "z").await.unwrap(), None);
+        assert_eq!(
+            store
+                .rename_base_person("nope", "z", &audit())
+                .await
+                .unwrap(),
+            None
+        );
         let replaced = store
-            .replace_base_person(&c.id, profile("c3", 13.0), None)
+            .replace_base_person(&c.id, profile("c3", 13.0), None, &audit())
             .await
             .unwrap()
             .unwrap();
@@ -160,15 +176,15 @@ async fn base_persons_are_stored_whole_and_refused_alike() {
         );
         assert!(matches!(
             store
-                .replace_base_person(&c.id, profile("c4", h), None)
+                .replace_base_person(&c.id, profile("c4", h), None, &audit())
                 .await,
             Err(StoreError::DuplicateHandSize { .. })
         ));
 
         let before = store.base_persons_version().await.unwrap();
-        assert!(store.delete_base_person(&a.id).await.unwrap());
-        assert!(!store.delete_base_person(&a.id).await.unwrap());
-        assert!(store.delete_base_person(&c.id).await.unwrap());
+        assert!(store.delete_base_person(&a.id, &audit()).await.unwrap());
+        assert!(!store.delete_base_person(&a.id, &audit()).await.unwrap());
+        assert!(store.delete_base_person(&c.id, &audit()).await.unwrap());
         assert!(store.base_persons_version().await.unwrap() > before, "{b}");
         assert_eq!(store.count_base_persons().await.unwrap(), 0);
         assert!(
@@ -194,11 +210,14 @@ async fn calibrations_and_sessions_round_trip() {
         let b = db.backend;
         let store = Store::open(&db.url).await.unwrap();
         let base = profile("base", 18.0);
-        let row = store.insert_base_person(base.clone(), None).await.unwrap();
+        let row = store
+            .insert_base_person(base.clone(), None, &audit())
+            .await
+            .unwrap();
         let mut ids = Vec::new();
         for user in ["u1", "u2", "u1"] {
             let cal = store
-                .insert_calibration(calibration(&base, &row.id, user))
+                .insert_calibration(calibration(&base, &row.id, user), &audit())
                 .await
                 .unwrap();
             ids.push(cal.id);
@@ -210,17 +229,20 @@ async fn calibrations_and_sessions_round_trip() {
         assert_eq!(got.mode, CalibrationMode::Fixed(row.id.clone()));
         assert!(!got.extrapolated);
         let u1: Vec<String> = store
-            .list_calibrations(Some("u1"), 10)
+            .list_calibrations(Some("u1"), None, 10)
             .await
             .unwrap()
             .into_iter()
             .map(|c| c.id)
             .collect();
         assert_eq!(u1, [ids[2].clone(), ids[0].clone()], "{b}: newest first");
-        assert_eq!(store.list_calibrations(None, 2).await.unwrap().len(), 2);
-        assert!(!store.list_calibrations(None, 10).await.unwrap()[0].raw_frames);
+        assert_eq!(
+            store.list_calibrations(None, None, 2).await.unwrap().len(),
+            2
+        );
+        assert!(!store.list_calibrations(None, None, 10).await.unwrap()[0].raw_frames);
         assert!(store.calibration_exists(&ids[1]).await.unwrap());
-        assert!(store.delete_calibration(&ids[1]).await.unwrap());
+        assert!(store.delete_calibration(&ids[1], &audit()).await.unwrap());
         assert!(!store.calibration_exists(&ids[1]).await.unwrap(), "{b}");
         assert!(store.get_calibration(&ids[1]).await.unwrap().is_none());
 
@@ -345,8 +367,13 @@ async fn replicas_see_each_others_writes_and_keep_the_rules_between_them() {
         );
         let v = stores[1].base_persons_version().await.unwrap();
         // Hand sizes 0.01 cm apart from three replicas at once: one is stored.
+        let entry = audit();
         let tries = futures_util::future::join_all(stores.iter().enumerate().map(|(i, s)| {
-            s.insert_base_person(profile(&format!("q{i}"), 20.0 + 0.01 * i as f64), None)
+            s.insert_base_person(
+                profile(&format!("q{i}"), 20.0 + 0.01 * i as f64),
+                None,
+                &entry,
+            )
         }))
         .await;
         let stored = tries.iter().filter(|r| r.is_ok()).count();
@@ -368,7 +395,7 @@ async fn replicas_see_each_others_writes_and_keep_the_rules_between_them() {
             .unwrap()
             .id
             .clone();
-        assert!(stores[2].delete_base_person(&id).await.unwrap());
+        assert!(stores[2].delete_base_person(&id, &audit()).await.unwrap());
         assert!(stores[0].get_base_person(&id).await.unwrap().is_none());
         for s in &stores {
             s.close().await;
@@ -505,7 +532,7 @@ async fn an_existing_sqlite_database_opens_with_its_migration_history() {
     assert_eq!(old.profile, profile("old", 18.0));
     assert!(store.has_held_base_persons().await.unwrap());
     store
-        .insert_base_person(profile("new", 20.0), None)
+        .insert_base_person(profile("new", 20.0), None, &audit())
         .await
         .unwrap();
     store.close().await;
@@ -515,7 +542,7 @@ async fn an_existing_sqlite_database_opens_with_its_migration_history() {
             .fetch_all(&pool)
             .await
             .unwrap();
-    assert_eq!(versions, [1, 2, 3, 4, 5]);
+    assert_eq!(versions, [1, 2, 3, 4, 5, 6]);
 }
 
 #[tokio::test]
@@ -561,13 +588,13 @@ async fn an_unreachable_database_is_named_and_a_lost_one_is_unavailable() {
     };
     let store = Store::open(&url).await.unwrap();
     store
-        .insert_base_person(profile("kept", 18.0), None)
+        .insert_base_person(profile("kept", 18.0), None, &audit())
         .await
         .unwrap();
     cluster.stop();
     let started = std::time::Instant::now();
     let e = store
-        .insert_base_person(profile("lost", 19.0), None)
+        .insert_base_person(profile("lost", 19.0), None, &audit())
         .await
         .unwrap_err();
     assert_eq!(
@@ -579,7 +606,7 @@ async fn an_unreachable_database_is_named_and_a_lost_one_is_unavailable() {
     assert!(started.elapsed() < handfit::store::OPERATION_DEADLINE);
     cluster.run();
     store
-        .insert_base_person(profile("after", 19.0), None)
+        .insert_base_person(profile("after", 19.0), None, &audit())
         .await
         .unwrap();
     store.readiness().await.unwrap();

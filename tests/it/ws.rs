@@ -2,7 +2,9 @@
 //! bad frames, limits, tokens, origins, session counts, idle and non-reading clients,
 //! shutdown, and switching the estimator.
 
-use crate::common::{ANSWER_WAIT as WAIT, TestServer, Ws, answer, fixed_calibration};
+use crate::common::{
+    ANSWER_WAIT as WAIT, TestServer, Ws, answer, fixed_calibration, fixed_calibration_as,
+};
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{Value, json};
 use std::time::Duration;
@@ -300,7 +302,7 @@ async fn client_tokens_are_required_when_set() {
     ) else {
         return;
     };
-    let id = fixed_calibration(&server, 17.0).await.0;
+    let id = fixed_calibration_as(&server, 17.0, "tok-b").await.0;
     let (status, body) = connect_with(&server, &id, &[]).await.err().unwrap();
     assert_eq!((status, body["code"].clone()), (401, json!("unauthorized")));
     let (status, body) = connect_with(&server, &id, &[("authorization", "Bearer wrong")])
@@ -316,10 +318,16 @@ async fn client_tokens_are_required_when_set() {
     assert_eq!(answer(&mut ws).await["seq"], json!(0));
 
     // A browser passes the token in the query.
-    let url = server.ws_url(&format!("{}?token=tok-a", stream_path(&id)));
+    let url = server.ws_url(&format!("{}?token=tok-b", stream_path(&id)));
     let (mut ws, _) = tokio_tungstenite::connect_async(url).await.unwrap();
     ws.send(frame(0, [20.0; 5])).await.unwrap();
     assert_eq!(answer(&mut ws).await["seq"], json!(0));
+    // The other client's token is good, the calibration is not its to see: 404.
+    let url = server.ws_url(&format!("{}?token=tok-a", stream_path(&id)));
+    match tokio_tungstenite::connect_async(url).await {
+        Err(tungstenite::Error::Http(res)) => assert_eq!(res.status(), 404),
+        other => panic!("another client's stream opened: {:?}", other.map(|_| ())),
+    }
     let url = server.ws_url(&format!("{}?token=nope", stream_path(&id)));
     match tokio_tungstenite::connect_async(url).await {
         Err(tungstenite::Error::Http(res)) => assert_eq!(res.status(), 403),
@@ -377,8 +385,8 @@ async fn a_stream_ticket_opens_its_calibration_once() {
     ) else {
         return;
     };
-    let id = fixed_calibration(&server, 17.0).await.0;
-    let other = fixed_calibration(&server, 17.0).await.0;
+    let id = fixed_calibration_as(&server, 17.0, "tok-a").await.0;
+    let other = fixed_calibration_as(&server, 17.0, "tok-a").await.0;
     let ticket_path = format!("/v1/calibrations/{id}/stream-tickets");
     // Asking for a ticket takes a client token in the header, like any client route.
     let resp = server.post(&ticket_path).send().await.unwrap();

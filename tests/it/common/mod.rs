@@ -402,6 +402,9 @@ impl Drop for Turn {
 struct Holdings {
     base_persons: BTreeSet<String>,
     calibrations: BTreeSet<String>,
+    /// Stored clients not deleted (a test's clients left behind would end the open
+    /// mode for the tests after it).
+    clients: BTreeSet<String>,
 }
 
 impl Holdings {
@@ -435,9 +438,27 @@ impl Holdings {
                     .collect::<Result<BTreeSet<String>, String>>()
             }
         };
+        let resp = client
+            .get(format!("{url}/v1/clients"))
+            .bearer_auth(token)
+            .send()
+            .await
+            .map_err(|e| format!("GET /v1/clients: {e}"))?;
+        let listed: serde_json::Value = resp
+            .json()
+            .await
+            .map_err(|e| format!("GET /v1/clients: {e}"))?;
+        let clients = listed["clients"]
+            .as_array()
+            .ok_or("GET /v1/clients: no clients list")?
+            .iter()
+            .filter(|c| c["configured"] == false && c["deleted_at"].is_null())
+            .filter_map(|c| c["id"].as_str().map(str::to_string))
+            .collect();
         Ok(Holdings {
             base_persons: ids("/v1/base-persons", "base_persons").await?,
             calibrations: ids("/v1/calibrations?limit=1000", "calibrations").await?,
+            clients,
         })
     }
 
@@ -450,9 +471,11 @@ impl Holdings {
             let client = client();
             let new_calibrations = now.calibrations.difference(&self.calibrations);
             let new_base_persons = now.base_persons.difference(&self.base_persons);
+            let new_clients = now.clients.difference(&self.clients);
             let paths: Vec<String> = new_calibrations
                 .map(|id| format!("/v1/calibrations/{id}"))
                 .chain(new_base_persons.map(|id| format!("/v1/base-persons/{id}")))
+                .chain(new_clients.map(|id| format!("/v1/clients/{id}")))
                 .collect();
             for path in paths {
                 let resp = client
@@ -751,6 +774,15 @@ pub async fn fixed_calibration(
     server: &TestServer,
     hand_size_cm: f64,
 ) -> (String, serde_json::Value) {
+    fixed_calibration_as(server, hand_size_cm, &server.admin_token).await
+}
+
+/// [`fixed_calibration`], the calibration made with `token` (so owned by its principal).
+pub async fn fixed_calibration_as(
+    server: &TestServer,
+    hand_size_cm: f64,
+    token: &str,
+) -> (String, serde_json::Value) {
     use serde_json::json;
     let [h] = server.free_hand_sizes([hand_size_cm]).await;
     let res = server
@@ -763,7 +795,7 @@ pub async fn fixed_calibration(
     let base: serde_json::Value = res.json().await.unwrap();
     let res = server
         .post("/v1/calibrations")
-        .bearer_auth(&server.admin_token)
+        .bearer_auth(token)
         .json(&json!({
             "user": unique("u"),
             "fist": formula_fist(h),
