@@ -59,6 +59,19 @@ components:
       in: path
       required: true
       schema: { type: string }
+    IdempotencyKey:
+      name: Idempotency-Key
+      in: header
+      required: false
+      schema: { type: string, minLength: 1, maxLength: 255, pattern: '^[!-~]+$' }
+      description: |
+        Names this write so it can be retried safely (after a 503, a 408 or a dropped
+        connection): a retry with the same key and the same request (method, path and
+        body) gets the first answer again, marked `Idempotent-Replayed: true`, from any
+        server and after a crash, and the write is done once. The same key with another
+        request is 422. Keys are the caller's own (another principal's key of the same
+        text is another key) and are kept `--idempotency-ttl` (24 hours by default).
+        Use a new random key (a UUID) per write; 1 to 255 visible ASCII characters.
   responses:
     InvalidInput:
       description: '`invalid_input`: malformed or incomplete JSON, unknown fields or query parameters, values of the wrong shape or out of range, a non-WebSocket request to the stream.'
@@ -67,7 +80,7 @@ components:
           schema: { $ref: '#/components/schemas/Problem' }
           example: { type: 'urn:handfit:problem:invalid_input', title: Invalid input, status: 400, detail: 'fist frame 0 (normalized), sensor 3 is 900, outside the allowed range -180 to 360', code: invalid_input }
     Unprocessable:
-      description: '`unprocessable_input`: well-formed input whose data cannot be used: a measured `hand_size_cm` outside the human range (14.5 to 22.5 cm), an enrollment trial the calibration''s model cannot take (the detail names the trial''s index and motion).'
+      description: '`unprocessable_input`: well-formed input whose data cannot be used: a measured `hand_size_cm` outside the human range (14.5 to 22.5 cm), an enrollment trial the calibration''s model cannot take (the detail names the trial''s index and motion), or an `Idempotency-Key` used before with another request.'
       content:
         application/problem+json:
           schema: { $ref: '#/components/schemas/Problem' }
@@ -599,6 +612,7 @@ paths:
                           - {"s": [20.0, 25.5, 31.0, 36.5, 42.0], "angles": [[12.0, 18.0, 16.0], [15.3, 22.9, 20.4], [18.6, 27.9, 24.8], [21.9, 32.9, 29.2], [25.2, 37.8, 33.6]]}
                           - {"s": [36.0, 44.0, 52.0, 60.0, 68.0], "angles": [[21.6, 32.4, 28.8], [26.4, 39.6, 35.2], [31.2, 46.8, 41.6], [36.0, 54.0, 48.0], [40.8, 61.2, 54.4]]}
                           - {"s": [52.0, 65.5, 79.0, 92.5, 106.0], "angles": [[31.2, 46.8, 41.6], [39.3, 59.0, 52.4], [47.4, 71.1, 63.2], [55.5, 83.2, 74.0], [63.6, 95.4, 84.8]]}
+      parameters: [{ $ref: '#/components/parameters/IdempotencyKey' }]
       responses:
         '201':
           description: Stored; `Location` names it.
@@ -612,6 +626,7 @@ paths:
         '413': { $ref: '#/components/responses/PayloadTooLarge' }
         '415': { $ref: '#/components/responses/UnsupportedMediaType' }
         '503': { $ref: '#/components/responses/Busy' }
+        '422': { $ref: '#/components/responses/Unprocessable' }
   /v1/base-persons/{id}:
     parameters: [{ $ref: '#/components/parameters/Id' }]
     get:
@@ -631,6 +646,7 @@ paths:
       requestBody:
         required: true
         content: { application/json: { schema: { $ref: '#/components/schemas/BasePersonBody' } } }
+      parameters: [{ $ref: '#/components/parameters/IdempotencyKey' }]
       responses:
         '200': { description: Replaced., content: { application/json: { schema: { $ref: '#/components/schemas/BasePerson' } } } }
         '400': { $ref: '#/components/responses/InvalidInput' }
@@ -642,6 +658,7 @@ paths:
         '413': { $ref: '#/components/responses/PayloadTooLarge' }
         '415': { $ref: '#/components/responses/UnsupportedMediaType' }
         '503': { $ref: '#/components/responses/Busy' }
+        '422': { $ref: '#/components/responses/Unprocessable' }
     patch:
       tags: [base persons]
       summary: Rename a base person; its profile's numbers and fit diagnostics stay as they are.
@@ -775,6 +792,7 @@ paths:
                   fist: [[2700, 2760, 2830, 2900, 2960]]
                   normalization: { coefficients: [[0.075, -60.0], [0.075, -60.0], [0.075, -60.0], [0.075, -60.0], [0.075, -60.0]] }
                   mode: { fixed: BASE_PERSON_ID }
+      parameters: [{ $ref: '#/components/parameters/IdempotencyKey' }]
       responses:
         '201':
           description: Stored; `Location` names it.
@@ -876,6 +894,7 @@ paths:
           application/json:
             schema: { $ref: '#/components/schemas/Enrollment' }
             example: { trials: [{ motion: standard, frames: [[5.0, 6.0, 5.0, 4.0, 4.0], [10.9, 15.5, 14.7, 13.2, 12.5], [16.8, 24.9, 24.5, 22.4, 21.1], [22.7, 34.4, 34.2, 31.5, 29.6], [28.6, 43.8, 43.9, 40.7, 38.2], [34.5, 53.3, 53.6, 49.9, 46.7], [40.5, 62.7, 63.4, 59.1, 55.3], [46.4, 72.2, 73.1, 68.3, 63.8], [52.3, 81.6, 82.8, 77.5, 72.4], [58.2, 91.1, 92.5, 86.6, 80.9], [64.1, 100.5, 102.3, 95.8, 89.5], [70.0, 110.0, 112.0, 105.0, 98.0]] }] }
+      parameters: [{ $ref: '#/components/parameters/IdempotencyKey' }]
       responses:
         '200': { description: 'The calibration as GET now gives it, with `enrollment.trials`.', content: { application/json: { schema: { $ref: '#/components/schemas/EnrolledCalibration' } } } }
         '400': { $ref: '#/components/responses/InvalidInput' }
@@ -1043,6 +1062,7 @@ paths:
                 name: { $ref: '#/components/schemas/Name' }
                 scope: { type: string, enum: [client, admin], default: client, description: '`client` sees its own calibrations only; `admin` sees and manages everything.' }
             example: { name: vr-headset-7 }
+      parameters: [{ $ref: '#/components/parameters/IdempotencyKey' }]
       responses:
         '201':
           description: The client and its first token.
@@ -1063,6 +1083,7 @@ paths:
         '413': { $ref: '#/components/responses/PayloadTooLarge' }
         '415': { $ref: '#/components/responses/UnsupportedMediaType' }
         '503': { $ref: '#/components/responses/Busy' }
+        '422': { $ref: '#/components/responses/Unprocessable' }
   /v1/clients/{id}:
     parameters: [{ $ref: '#/components/parameters/Id' }]
     get:
@@ -1094,6 +1115,7 @@ paths:
       tags: [clients]
       summary: Another token for the client (rotation; the old ones work until revoked), shown in this answer only.
       security: [{ admin: [] }]
+      parameters: [{ $ref: '#/components/parameters/IdempotencyKey' }]
       responses:
         '201': { description: The new token., content: { application/json: { schema: { $ref: '#/components/schemas/DrawnToken' } } } }
         '400': { $ref: '#/components/responses/InvalidInput' }
@@ -1102,6 +1124,7 @@ paths:
         '404': { $ref: '#/components/responses/NotFound' }
         '409': { $ref: '#/components/responses/Conflict' }
         '503': { $ref: '#/components/responses/Busy' }
+        '422': { $ref: '#/components/responses/Unprocessable' }
   /v1/clients/{id}/tokens/{token}:
     parameters:
       - { $ref: '#/components/parameters/Id' }

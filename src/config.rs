@@ -42,6 +42,7 @@ pub mod defaults {
     /// ... and at most this many (the newest).
     pub const SESSION_RETENTION_ROWS: u64 = crate::store::Retention::DEFAULT.max_rows;
     pub const AUDIT_RETENTION: Duration = crate::store::AUDIT_RETENTION.max_age;
+    pub const IDEMPOTENCY_TTL: Duration = crate::service::idempotency::DEFAULT_TTL;
 }
 
 /// How log lines are written.
@@ -72,6 +73,8 @@ pub struct Config {
     pub database_url: String,
     /// How long and how many finished sessions' records are kept.
     pub session_retention: crate::store::Retention,
+    /// How long answers of writes sent with an `Idempotency-Key` are kept.
+    pub idempotency_ttl: Duration,
     /// How long audit entries are kept (and at most how many).
     pub audit_retention: crate::store::Retention,
     /// Bearer token for admin writes (generated at start when not given).
@@ -156,6 +159,7 @@ impl Config {
             database_url: database_url.into(),
             session_retention: crate::store::Retention::DEFAULT,
             audit_retention: crate::store::AUDIT_RETENTION,
+            idempotency_ttl: defaults::IDEMPOTENCY_TTL,
             admin_token: admin_token.into(),
             client_tokens: Vec::new(),
             default_profiles: DefaultProfiles::Embedded,
@@ -182,6 +186,9 @@ impl Config {
             return Err(ConfigError::EmptyClientToken);
         }
         crate::service::auth::configured_clients(&self.client_tokens)?;
+        if self.idempotency_ttl.is_zero() {
+            return Err(ConfigError::ZeroTimeout("--idempotency-ttl"));
+        }
         if self.audit_retention.max_age.is_zero() {
             return Err(ConfigError::ZeroTimeout("--audit-retention"));
         }

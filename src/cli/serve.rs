@@ -34,6 +34,10 @@ pub struct ServeArgs {
         hide_env_values = true
     )]
     pub client_tokens: Vec<String>,
+    /// Answers of writes sent with an `Idempotency-Key` are kept this long (a retry
+    /// after it is a new request).
+    #[arg(long, env = "HANDFIT_IDEMPOTENCY_TTL", default_value_t = defaults::IDEMPOTENCY_TTL.into())]
+    pub idempotency_ttl: humantime::Duration,
     /// Audit entries older than this are deleted (e.g. `365d`).
     #[arg(long, env = "HANDFIT_AUDIT_RETENTION", default_value_t = defaults::AUDIT_RETENTION.into())]
     pub audit_retention: humantime::Duration,
@@ -128,6 +132,7 @@ impl ServeArgs {
             max_age: self.session_retention.into(),
             max_rows: self.session_retention_rows,
         };
+        config.idempotency_ttl = self.idempotency_ttl.into();
         config.audit_retention = crate::store::Retention {
             max_age: self.audit_retention.into(),
             ..crate::store::AUDIT_RETENTION

@@ -2,6 +2,13 @@
 //! server: URLs, connecting a stream, and the few REST calls the tools make (create
 //! and delete a calibration, read metrics), and reopening a stream that dropped
 //! ([`reconnect`]). Built with the `tools` feature.
+//!
+//! Writes (creating a calibration, enrolling one) are sent with an `Idempotency-Key`
+//! drawn for each and retried with the same key on an answer that says to (503, 408,
+//! 429) or none at all (the connection dropped, timed out or was refused), at most
+//! [`WRITE_ATTEMPTS`] times with a growing pause (a `Retry-After` the server gives, up
+//! to [`MAX_RETRY_PAUSE`]): the server answers a retry of a write it already made with
+//! the first answer, so a write is made once however often it is sent.
 pub mod reconnect;
 
 use crate::estimation::Sensors;
@@ -13,6 +20,13 @@ use tokio_tungstenite::tungstenite::protocol::WebSocketConfig;
 use tokio_tungstenite::{MaybeTlsStream, WebSocketStream};
 
 pub type ClientStream = WebSocketStream<MaybeTlsStream<TcpStream>>;
+
+/// Times a write is sent at most before its error is given up on.
+pub const WRITE_ATTEMPTS: u32 = 8;
+/// The first pause before a retry; each next one is twice as long, up to the next.
+const FIRST_RETRY_PAUSE: std::time::Duration = std::time::Duration::from_millis(250);
+/// The longest pause between two attempts of a write.
+pub const MAX_RETRY_PAUSE: std::time::Duration = std::time::Duration::from_secs(5);
 
 /// Errors of the client tools, with what was being done.
 #[derive(Debug, thiserror::Error)]
@@ -140,11 +154,55 @@ impl Endpoint {
         what: &str,
         request: reqwest::RequestBuilder,
     ) -> Result<String, ClientError> {
+        self.answer_of(what, request.send().await).await
+    }
+
+    /// A write (`request` builds it anew for each attempt) sent with an
+    /// `Idempotency-Key` and retried as the module's header says; its answer.
+    async fn write(
+        &self,
+        what: &str,
+        request: impl Fn() -> reqwest::RequestBuilder,
+    ) -> Result<String, ClientError> {
+        let key = uuid::Uuid::new_v4().to_string();
+        let mut pause = FIRST_RETRY_PAUSE;
+        let mut attempt = 1;
+        loop {
+            let sent = request().header("Idempotency-Key", &key).send().await;
+            let retry_after = match &sent {
+                Ok(res) if [503, 408, 429].contains(&res.status().as_u16()) => Some(
+                    res.headers()
+                        .get(reqwest::header::RETRY_AFTER)
+                        .and_then(|v| v.to_str().ok()?.parse::<u64>().ok())
+                        .map(std::time::Duration::from_secs),
+                ),
+                Ok(_) => None,
+                Err(e) if e.is_connect() || e.is_timeout() || e.is_request() => Some(None),
+                Err(_) => None,
+            };
+            match retry_after {
+                Some(after) if attempt < WRITE_ATTEMPTS => {
+                    tokio::time::sleep(after.unwrap_or(pause).min(MAX_RETRY_PAUSE)).await;
+                    pause = (pause * 2).min(MAX_RETRY_PAUSE);
+                    attempt += 1;
+                }
+                _ => return self.answer_of(what, sent).await,
+            }
+        }
+    }
+
+    /// The answer's text, or an error that says `what` was being done and what the
+    /// server said.
+    async fn answer_of(
+        &self,
+        what: &str,
+        sent: Result<reqwest::Response, reqwest::Error>,
+    ) -> Result<String, ClientError> {
         let http = |source| ClientError::Http {
             what: what.to_string(),
             source,
         };
-        let res = request.send().await.map_err(http)?;
+        let res = sent.map_err(http)?;
         let status = res.status();
         let text = res.text().await.map_err(http)?;
         if !status.is_success() {
@@ -164,10 +222,11 @@ impl Endpoint {
         body: &serde_json::Value,
     ) -> Result<CreatedCalibration, ClientError> {
         let what = "creating a calibration (POST /v1/calibrations)";
-        let request = self
-            .request(client, reqwest::Method::POST, "/v1/calibrations")
-            .json(body);
-        let text = self.call(what, request).await?;
+        let request = || {
+            self.request(client, reqwest::Method::POST, "/v1/calibrations")
+                .json(body)
+        };
+        let text = self.write(what, request).await?;
         serde_json::from_str(&text)
             .map_err(|e| ClientError::Other(format!("{what}: unexpected answer: {e}")))
     }
@@ -194,10 +253,11 @@ impl Endpoint {
     ) -> Result<serde_json::Value, ClientError> {
         let what = format!("enrolling calibration {id} (POST /v1/calibrations/{id}/enrollment)");
         let path = format!("/v1/calibrations/{id}/enrollment");
-        let request = self
-            .request(client, reqwest::Method::POST, &path)
-            .json(body);
-        let text = self.call(&what, request).await?;
+        let request = || {
+            self.request(client, reqwest::Method::POST, &path)
+                .json(body)
+        };
+        let text = self.write(&what, request).await?;
         serde_json::from_str(&text)
             .map_err(|e| ClientError::Other(format!("{what}: unexpected answer: {e}")))
     }
@@ -319,6 +379,55 @@ pub fn normal_close() -> tokio_tungstenite::tungstenite::protocol::CloseFrame {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A server that answers 503 (with `Retry-After: 0`) twice, then 201, and records
+    /// the `Idempotency-Key` of every attempt.
+    #[tokio::test]
+    async fn a_write_is_retried_with_its_key_until_answered() {
+        use std::sync::{Arc, Mutex};
+        let keys: Arc<Mutex<Vec<String>>> = Arc::default();
+        let seen = keys.clone();
+        let app = axum::Router::new().route(
+            "/v1/calibrations",
+            axum::routing::post(move |headers: axum::http::HeaderMap| {
+                let seen = seen.clone();
+                async move {
+                    let mut keys = seen.lock().unwrap();
+                    keys.push(headers["idempotency-key"].to_str().unwrap().to_string());
+                    if keys.len() < 3 {
+                        (
+                            axum::http::StatusCode::SERVICE_UNAVAILABLE,
+                            [("retry-after", "0")],
+                            String::new(),
+                        )
+                    } else {
+                        (
+                            axum::http::StatusCode::CREATED,
+                            [("retry-after", "0")],
+                            r#"{"id":"c1","model":{"motions":{}}}"#.to_string(),
+                        )
+                    }
+                }
+            }),
+        );
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let addr = listener.local_addr().unwrap();
+        tokio::spawn(async move { axum::serve(listener, app).await });
+        let e = Endpoint::parse(&format!("http://{addr}"), None).unwrap();
+        let text = e
+            .write("creating", || {
+                reqwest::Client::new()
+                    .post(format!("http://{addr}/v1/calibrations"))
+                    .json(&serde_json::json!({}))
+            })
+            .await
+            .unwrap();
+        assert!(text.contains("c1"), "{text}");
+        let keys = keys.lock().unwrap();
+        assert_eq!(keys.len(), 3);
+        assert!(keys.iter().all(|k| *k == keys[0]), "{keys:?}");
+        assert!(uuid::Uuid::parse_str(&keys[0]).is_ok());
+    }
 
     #[test]
     fn endpoint_accepts_both_schemes() {

@@ -2,14 +2,15 @@
 //! and Box's M between two of them: request and response shapes only; the rules are
 //! the service's.
 use super::error::ApiError;
-use super::extract::{Json, JsonResponse, Query};
+use super::extract::{Json, JsonResponse, KeyedJson, Query, answer, answered};
 use super::{Admin, Client, no_content};
 use crate::estimation::{BasePerson, CovarianceTest, FitDiagnostics, Recording};
 use crate::service::base_persons::{BasePersonInput, HAND_SIZE_MODEL};
+use crate::service::idempotency::Keyed;
 use crate::state::AppState;
 use crate::store::BasePersonRow;
 use axum::extract::{Path, State};
-use axum::http::{StatusCode, header};
+use axum::http::StatusCode;
 use axum::response::Response;
 use serde::{Deserialize, Serialize};
 
@@ -50,8 +51,8 @@ struct BasePersonOut<'a> {
     diagnostics: Option<&'a FitDiagnostics>,
 }
 
-fn out(row: &BasePersonRow) -> JsonResponse {
-    JsonResponse::ok(&BasePersonOut {
+fn fields(row: &BasePersonRow) -> BasePersonOut<'_> {
+    BasePersonOut {
         id: &row.id,
         name: &row.name,
         hand_size_cm: row.hand_size_cm,
@@ -60,30 +61,54 @@ fn out(row: &BasePersonRow) -> JsonResponse {
         updated_at: &row.updated_at,
         profile: &row.profile,
         diagnostics: row.diagnostics.as_ref(),
-    })
+    }
+}
+
+fn out(row: &BasePersonRow) -> JsonResponse {
+    JsonResponse::ok(&fields(row))
 }
 
 pub async fn create(
     State(state): State<AppState>,
     Admin(caller): Admin,
-    Json(body): Json<BasePersonBody>,
+    KeyedJson { body, keyed }: KeyedJson<BasePersonBody>,
 ) -> Result<JsonResponse, ApiError> {
-    let row = state.service.add_base_person(&caller, body.into()).await?;
-    Ok(out(&row)
-        .status(StatusCode::CREATED)
-        .header(header::LOCATION, &format!("/v1/base-persons/{}", row.id)))
+    let render = |row: &BasePersonRow| {
+        answer(
+            StatusCode::CREATED,
+            &fields(row),
+            Some(format!("/v1/base-persons/{}", row.id)),
+        )
+    };
+    let retry = state.service.retry(&caller.principal, keyed.as_ref());
+    let keyed = retry.as_ref().map(|retry| Keyed {
+        retry,
+        render: &render,
+    });
+    let outcome = state
+        .service
+        .add_base_person(&caller, body.into(), keyed.as_ref())
+        .await?;
+    Ok(answered(outcome, render))
 }
 
 pub async fn replace(
     State(state): State<AppState>,
     Admin(caller): Admin,
     Path(id): Path<String>,
-    Json(body): Json<BasePersonBody>,
+    KeyedJson { body, keyed }: KeyedJson<BasePersonBody>,
 ) -> Result<JsonResponse, ApiError> {
-    Ok(out(&state
+    let render = |row: &BasePersonRow| answer(StatusCode::OK, &fields(row), None);
+    let retry = state.service.retry(&caller.principal, keyed.as_ref());
+    let keyed = retry.as_ref().map(|retry| Keyed {
+        retry,
+        render: &render,
+    });
+    let outcome = state
         .service
-        .replace_base_person(&caller, &id, body.into())
-        .await?))
+        .replace_base_person(&caller, &id, body.into(), keyed.as_ref())
+        .await?;
+    Ok(answered(outcome, render))
 }
 
 pub async fn patch(

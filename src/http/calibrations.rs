@@ -2,8 +2,9 @@
 //! listing, deleting, batch estimation and stream tickets. Request and response shapes
 //! only; the rules are the service's.
 use super::error::ApiError;
-use super::extract::{Json, JsonResponse, Query};
+use super::extract::{Json, JsonResponse, KeyedJson, Query, answer, answered};
 use super::{Client, no_content};
+use crate::estimation::enrollment::EnrollmentSummary;
 use crate::estimation::hand_joints::{Handedness, Splay};
 use crate::estimation::hand_size::ResolvedHandSize;
 use crate::estimation::{
@@ -13,11 +14,12 @@ use crate::service::calibrations::{
     CalibrationInput, EstimateBatch, EstimatorChoice, NormalizationInput,
 };
 use crate::service::enrollment::TrialInput;
+use crate::service::idempotency::{Answer, Keyed};
 use crate::service::output::{ClampedList, Output, Shaped};
 use crate::state::AppState;
 use crate::store::{CalibrationMode, CalibrationRow, UsedBasePerson};
 use axum::extract::{Path, State};
-use axum::http::{StatusCode, header};
+use axum::http::StatusCode;
 use axum::response::Response;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -155,15 +157,26 @@ fn fields(row: &CalibrationRow) -> CalibrationOut<'_> {
 pub async fn create(
     State(state): State<AppState>,
     Client(caller): Client,
-    Json(body): Json<CalibrationBody>,
+    KeyedJson { body, keyed }: KeyedJson<CalibrationBody>,
 ) -> Result<JsonResponse, ApiError> {
-    let row = state
+    let render = |row: &CalibrationRow| Answer {
+        object: Some(row.id.clone()),
+        ..answer(
+            StatusCode::CREATED,
+            &fields(row),
+            Some(format!("/v1/calibrations/{}", row.id)),
+        )
+    };
+    let retry = state.service.retry(&caller.principal, keyed.as_ref());
+    let keyed = retry.as_ref().map(|retry| Keyed {
+        retry,
+        render: &render,
+    });
+    let outcome = state
         .service
-        .create_calibration(&caller, body.into())
+        .create_calibration(&caller, body.into(), keyed.as_ref())
         .await?;
-    Ok(out(&row)
-        .status(StatusCode::CREATED)
-        .header(header::LOCATION, &format!("/v1/calibrations/{}", row.id)))
+    Ok(answered(outcome, render))
 }
 
 /// `POST /v1/calibrations/{id}/enrollment`: the user's own trials added to the
@@ -173,22 +186,35 @@ pub async fn enroll(
     State(state): State<AppState>,
     Client(caller): Client,
     Path(id): Path<String>,
-    Json(body): Json<EnrollmentBody>,
+    KeyedJson { body, keyed }: KeyedJson<EnrollmentBody>,
 ) -> Result<JsonResponse, ApiError> {
-    let (row, summary) = state
-        .service
-        .enroll_calibration(&caller, &id, body.into_trials())
-        .await?;
     #[derive(Serialize)]
     struct Enrolled<'a> {
         #[serde(flatten)]
         calibration: CalibrationOut<'a>,
         enrollment: serde_json::Value,
     }
-    Ok(JsonResponse::ok(&Enrolled {
-        calibration: fields(&row),
-        enrollment: serde_json::json!({ "trials": summary.trials }),
-    }))
+    let render = |(row, summary): &(CalibrationRow, EnrollmentSummary)| Answer {
+        object: Some(row.id.clone()),
+        ..answer(
+            StatusCode::OK,
+            &Enrolled {
+                calibration: fields(row),
+                enrollment: serde_json::json!({ "trials": summary.trials }),
+            },
+            None,
+        )
+    };
+    let retry = state.service.retry(&caller.principal, keyed.as_ref());
+    let keyed = retry.as_ref().map(|retry| Keyed {
+        retry,
+        render: &render,
+    });
+    let outcome = state
+        .service
+        .enroll_calibration(&caller, &id, body.into_trials(), keyed.as_ref())
+        .await?;
+    Ok(answered(outcome, render))
 }
 
 pub async fn get(

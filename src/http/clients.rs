@@ -1,12 +1,14 @@
 //! Clients and their tokens, managed by the admin (`/v1/clients`), and the audit log
 //! (`GET /v1/audit`). A token's text is in the answer that draws it and nowhere else.
 use super::error::ApiError;
-use super::extract::{Json, JsonResponse, Query};
+use super::extract::{JsonResponse, Key, KeyedJson, Query, answer, answered};
 use super::{Admin, no_content};
+use crate::service::clients::{ClientView, DrawnToken};
+use crate::service::idempotency::Keyed;
 use crate::state::AppState;
 use crate::store::{AuditQuery, ClientScope};
 use axum::extract::{Path, State};
-use axum::http::{StatusCode, header};
+use axum::http::StatusCode;
 use axum::response::Response;
 use serde::Deserialize;
 
@@ -23,18 +25,25 @@ pub struct NewClientBody {
 pub async fn create(
     State(state): State<AppState>,
     Admin(caller): Admin,
-    Json(body): Json<NewClientBody>,
+    KeyedJson { body, keyed }: KeyedJson<NewClientBody>,
 ) -> Result<JsonResponse, ApiError> {
-    let (client, token) = state
+    let render = |(client, token): &(ClientView, DrawnToken)| {
+        answer(
+            StatusCode::CREATED,
+            &serde_json::json!({ "client": client, "token": token }),
+            Some(format!("/v1/clients/{}", client.id)),
+        )
+    };
+    let retry = state.service.retry(&caller.principal, keyed.as_ref());
+    let keyed = retry.as_ref().map(|retry| Keyed {
+        retry,
+        render: &render,
+    });
+    let outcome = state
         .service
-        .create_client(&caller, body.name, body.scope)
+        .create_client(&caller, body.name, body.scope, keyed.as_ref())
         .await?;
-    Ok(JsonResponse::ok(&serde_json::json!({
-        "client": client,
-        "token": token,
-    }))
-    .status(StatusCode::CREATED)
-    .header(header::LOCATION, &format!("/v1/clients/{}", client.id)))
+    Ok(answered(outcome, render))
 }
 
 pub async fn list(State(state): State<AppState>, _: Admin) -> Result<JsonResponse, ApiError> {
@@ -66,9 +75,19 @@ pub async fn draw_token(
     State(state): State<AppState>,
     Admin(caller): Admin,
     Path(id): Path<String>,
+    Key(keyed): Key,
 ) -> Result<JsonResponse, ApiError> {
-    let token = state.service.draw_client_token(&caller, &id).await?;
-    Ok(JsonResponse::ok(&token).status(StatusCode::CREATED))
+    let render = |token: &DrawnToken| answer(StatusCode::CREATED, token, None);
+    let retry = state.service.retry(&caller.principal, keyed.as_ref());
+    let keyed = retry.as_ref().map(|retry| Keyed {
+        retry,
+        render: &render,
+    });
+    let outcome = state
+        .service
+        .draw_client_token(&caller, &id, keyed.as_ref())
+        .await?;
+    Ok(answered(outcome, render))
 }
 
 /// `DELETE /v1/clients/{id}/tokens/{token}`: revokes the token.

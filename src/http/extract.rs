@@ -3,6 +3,7 @@
 use super::error::ApiError;
 use crate::problem::ProblemCode;
 use crate::service::ServiceError;
+use crate::service::idempotency::{Answer, KeyedRequest, Outcome, RetryKey};
 use axum::body::Bytes;
 use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::{HeaderMap, StatusCode, header, request::Parts};
@@ -90,6 +91,104 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequest<S> for Json<T> {
             }
         })?;
         parse_json(&bytes).map(Json)
+    }
+}
+
+/// The header a client names a write by, so a retry of it is answered as the first.
+pub const IDEMPOTENCY_KEY: &str = "idempotency-key";
+/// Set on an answer that was stored by an earlier request with the same key.
+pub const IDEMPOTENT_REPLAYED: &str = "idempotent-replayed";
+
+/// The `Idempotency-Key` of a request, with its method and path.
+fn keyed_request(parts: &Parts, body: &[u8]) -> Result<Option<KeyedRequest>, ApiError> {
+    let Some(value) = parts.headers.get(IDEMPOTENCY_KEY) else {
+        return Ok(None);
+    };
+    use sha2::Digest;
+    Ok(Some(KeyedRequest {
+        key: RetryKey::parse(value.as_bytes())?,
+        operation: format!("{} {}", parts.method, parts.uri.path()),
+        body_digest: sha2::Sha256::digest(body).into(),
+    }))
+}
+
+/// A JSON body ([`Json`]) and the request's `Idempotency-Key`, when it has one.
+pub struct KeyedJson<T> {
+    pub body: T,
+    pub keyed: Option<KeyedRequest>,
+}
+
+impl<T: DeserializeOwned, S: Send + Sync> FromRequest<S> for KeyedJson<T> {
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, ApiError> {
+        let (parts, body) = req.into_parts();
+        let bytes = {
+            let req = Request::from_parts(parts.clone(), body);
+            if let Err(e) = check_json_type(req.headers()) {
+                let _ = Bytes::from_request(req, state).await;
+                return Err(e);
+            }
+            let limit = req.extensions().get::<BodyLimit>().map(|l| l.0);
+            Bytes::from_request(req, state).await.map_err(|r| {
+                if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
+                    ApiError::payload_too_large(limit.unwrap_or(0))
+                } else {
+                    ApiError::invalid_input(format!(
+                        "cannot read the request body: {}",
+                        r.body_text()
+                    ))
+                }
+            })?
+        };
+        let keyed = keyed_request(&parts, &bytes)?;
+        Ok(KeyedJson {
+            body: parse_json(&bytes)?,
+            keyed,
+        })
+    }
+}
+
+/// The `Idempotency-Key` of a request without a body.
+pub struct Key(pub Option<KeyedRequest>);
+
+impl<S: Send + Sync> FromRequestParts<S> for Key {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Self, ApiError> {
+        keyed_request(parts, b"").map(Key)
+    }
+}
+
+/// The answer of a keyed write: what it wrote, rendered as `render` does, or the
+/// answer stored by the first request with its key (marked `Idempotent-Replayed`).
+pub fn answered<T>(outcome: Outcome<T>, render: impl Fn(&T) -> Answer) -> JsonResponse {
+    let (answer, replayed) = match outcome {
+        Outcome::Fresh(t) => (render(&t), false),
+        Outcome::Replayed(a) => (a, true),
+    };
+    let mut res = JsonResponse::new(
+        StatusCode::from_u16(answer.status).unwrap_or(StatusCode::OK),
+        &answer.body,
+    );
+    if let Some(location) = &answer.location {
+        res = res.header(header::LOCATION, location);
+    }
+    if replayed {
+        res = res.header(header::HeaderName::from_static(IDEMPOTENT_REPLAYED), "true");
+    }
+    res
+}
+
+/// An answer of `status` with `body` (JSON), about `object` (a calibration's id).
+pub fn answer<T: Serialize>(status: StatusCode, body: &T, location: Option<String>) -> Answer {
+    Answer {
+        status: status.as_u16(),
+        location,
+        // Serializing the response types cannot fail; a `null` in them is caught when
+        // the answer is sent.
+        body: serde_json::to_value(body).unwrap_or(serde_json::Value::Null),
+        object: None,
     }
 }
 

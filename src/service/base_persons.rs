@@ -8,12 +8,14 @@
 //! base person added through another replica is seen by the next calibration here.
 use super::audit::action;
 use super::auth::Caller;
+use super::idempotency::{Begun, Keyed, Outcome};
 use super::input::{Name, validate_profile, validate_recording};
 use super::{Service, ServiceError};
 use crate::estimation::{
     BasePerson, CovarianceTest, FitDiagnostics, HandSizeModel, HandSizePoint, Recording,
     covariance_test, fit_base_person,
 };
+use crate::store::Answering;
 use crate::store::{BasePersonRow, BasePersonSummary};
 use std::sync::Arc;
 
@@ -134,20 +136,31 @@ impl Service {
         &self,
         caller: &Caller,
         input: BasePersonInput,
-    ) -> Result<BasePersonRow, ServiceError> {
+        keyed: Option<&Keyed<'_, BasePersonRow>>,
+    ) -> Result<Outcome<BasePersonRow>, ServiceError> {
         let entry = self.entry(caller, action::BASE_PERSON_CREATE, None);
         let result = async {
-            let (profile, diagnostics) = Self::prepare_base_person(input).await?;
-            let entry = entry
-                .clone()
-                .with_detail(serde_json::json!({"name": profile.name}));
-            let row = self
-                .store
-                .insert_base_person(profile, diagnostics, &entry)
-                .await?;
-            tracing::info!(id = %row.id, name = %row.name, "base person stored");
-            // What was stored, read back, so POST and GET agree to the last bit.
-            self.base_person(&row.id).await
+            let sealer = match self.begin(keyed).await? {
+                Begun::Replayed(answer) => return Ok(Outcome::Replayed(answer)),
+                Begun::Write(sealer) => sealer,
+            };
+            let seal = sealer.as_ref().map(|s| move |w: &BasePersonRow| s.seal(w));
+            let answering = seal.as_ref().map(|f| f as Answering<'_, BasePersonRow>);
+            let written: Result<_, ServiceError> = async {
+                let (profile, diagnostics) = Self::prepare_base_person(input).await?;
+                let entry = entry
+                    .clone()
+                    .with_detail(serde_json::json!({"name": profile.name}));
+                let row = self
+                    .store
+                    .insert_base_person(profile, diagnostics, &entry, answering)
+                    .await?;
+                tracing::info!(id = %row.id, name = %row.name, "base person stored");
+                // What was stored, read back, so POST and GET agree to the last bit.
+                self.base_person(&row.id).await
+            }
+            .await;
+            self.finish(keyed, written).await
         }
         .await;
         self.refused(&entry, result).await
@@ -158,17 +171,28 @@ impl Service {
         caller: &Caller,
         id: &str,
         input: BasePersonInput,
-    ) -> Result<BasePersonRow, ServiceError> {
+        keyed: Option<&Keyed<'_, BasePersonRow>>,
+    ) -> Result<Outcome<BasePersonRow>, ServiceError> {
         let entry = self.entry(caller, action::BASE_PERSON_REPLACE, Some(id));
         let result = async {
-            // Refuse an unknown id before doing the work of fitting.
-            self.base_person(id).await?;
-            let (profile, diagnostics) = Self::prepare_base_person(input).await?;
-            self.store
-                .replace_base_person(id, profile, diagnostics, &entry)
-                .await?
-                .ok_or_else(|| unknown(id))?;
-            self.base_person(id).await
+            let sealer = match self.begin(keyed).await? {
+                Begun::Replayed(answer) => return Ok(Outcome::Replayed(answer)),
+                Begun::Write(sealer) => sealer,
+            };
+            let seal = sealer.as_ref().map(|s| move |w: &BasePersonRow| s.seal(w));
+            let answering = seal.as_ref().map(|f| f as Answering<'_, BasePersonRow>);
+            let written: Result<_, ServiceError> = async {
+                // Refuse an unknown id before doing the work of fitting.
+                self.base_person(id).await?;
+                let (profile, diagnostics) = Self::prepare_base_person(input).await?;
+                self.store
+                    .replace_base_person(id, profile, diagnostics, &entry, answering)
+                    .await?
+                    .ok_or_else(|| unknown(id))?;
+                self.base_person(id).await
+            }
+            .await;
+            self.finish(keyed, written).await
         }
         .await;
         self.refused(&entry, result).await

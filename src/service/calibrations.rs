@@ -5,6 +5,7 @@ use super::audit::action;
 use super::auth::{Caller, Principal};
 use super::base_persons::BaseSet;
 use super::enrollment::{TrialInput, enroll_model, prepare_trials};
+use super::idempotency::{Begun, Keyed, Outcome};
 use super::input::{
     MAX_ESTIMATE_FRAMES, MAX_FIST_FRAMES, Name, RAW_BAND, check_sensors, normalize_frame,
 };
@@ -22,7 +23,7 @@ use crate::estimation::{
     ObjectDims, Sensors, Smoothing, UserModel, adaptive_model, fixed_model, interpolate_model,
 };
 use crate::store::{
-    Audit, CalibrationMode, CalibrationRow, CalibrationSummary, Erased, NewCalibration,
+    Answering, Audit, CalibrationMode, CalibrationRow, CalibrationSummary, Erased, NewCalibration,
     UsedBasePerson,
 };
 use std::sync::Arc;
@@ -319,13 +320,33 @@ pub struct EstimateBatch<'a> {
 
 impl Service {
     /// Validates the request, generates the model of its mode and stores the result.
+    /// With `keyed`, a retry of the same request gets the first one's answer.
     pub async fn create_calibration(
         &self,
         caller: &Caller,
         input: CalibrationInput,
-    ) -> Result<CalibrationRow, ServiceError> {
+        keyed: Option<&Keyed<'_, CalibrationRow>>,
+    ) -> Result<Outcome<CalibrationRow>, ServiceError> {
         let entry = self.entry(caller, action::CALIBRATION_CREATE, None);
-        let result = self.create_calibration_as(caller, input, &entry).await;
+        let result = async {
+            let sealer = match self.begin(keyed).await? {
+                Begun::Replayed(answer) => return Ok(Outcome::Replayed(answer)),
+                Begun::Write(sealer) => sealer,
+            };
+            let seal = sealer
+                .as_ref()
+                .map(|s| move |row: &CalibrationRow| s.seal(row));
+            let written = self
+                .create_calibration_as(
+                    caller,
+                    input,
+                    &entry,
+                    seal.as_ref().map(|f| f as Answering<'_, CalibrationRow>),
+                )
+                .await;
+            self.finish(keyed, written).await
+        }
+        .await;
         self.refused(&entry, result).await
     }
 
@@ -334,6 +355,7 @@ impl Service {
         caller: &Caller,
         input: CalibrationInput,
         entry: &Audit,
+        answering: Option<Answering<'_, CalibrationRow>>,
     ) -> Result<CalibrationRow, ServiceError> {
         let user = Name::parse("user", input.user)?;
         if input.fist.is_empty() || input.fist.len() > MAX_FIST_FRAMES {
@@ -422,6 +444,7 @@ impl Service {
                     owner: caller.principal.id.clone(),
                 },
                 &entry,
+                answering,
             )
             .await?;
         tracing::info!(id = %row.id, user = %row.user, hand_size_cm = row.hand_size_cm, "calibration stored");

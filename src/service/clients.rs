@@ -11,9 +11,10 @@
 //! presents a stored token looks it up.
 use super::audit::action;
 use super::auth::{CONFIGURED_PREFIX, Caller, draw_token, token_digest};
+use super::idempotency::{Begun, Keyed, Outcome};
 use super::input::Name;
 use super::{Service, ServiceError};
-use crate::store::{ClientRow, ClientScope, TokenRow};
+use crate::store::{Answering, ClientRow, ClientScope, TokenRow};
 use std::time::Duration;
 
 /// How often a server looks for revocations made on any server.
@@ -79,9 +80,17 @@ impl Service {
         caller: &Caller,
         name: String,
         scope: Option<ClientScope>,
-    ) -> Result<(ClientView, DrawnToken), ServiceError> {
+        keyed: Option<&Keyed<'_, (ClientView, DrawnToken)>>,
+    ) -> Result<Outcome<(ClientView, DrawnToken)>, ServiceError> {
         let entry = self.entry(caller, action::CLIENT_CREATE, None);
         let result = async {
+            let sealer = match self.begin(keyed).await? {
+                Begun::Replayed(answer) => return Ok(Outcome::Replayed(answer)),
+                Begun::Write(sealer) => sealer,
+            };
+            let seal = sealer.as_ref().map(|s| move |w: &(ClientView, DrawnToken)| s.seal(w));
+            let answering = seal.as_ref().map(|f| f as Answering<'_, (ClientView, DrawnToken)>);
+            let written: Result<_, ServiceError> = async {
             let name = Name::parse("name", name)?;
             if self.access.configured_names().any(|n| n == name.as_str()) {
                 return Err(ServiceError::Conflict(format!(
@@ -94,21 +103,34 @@ impl Service {
             let audit = entry
                 .clone()
                 .with_detail(serde_json::json!({"name": name.as_str(), "scope": scope}));
+            let answer = |row: &ClientRow| {
+                let first = &row.tokens[0];
+                (
+                    ClientView::from(row.clone()),
+                    DrawnToken {
+                        id: first.id.clone(),
+                        token: token.clone(),
+                        created_at: first.created_at.clone(),
+                    },
+                )
+            };
+            let sealed = answering.map(|render| move |row: &ClientRow| render(&answer(row)));
             let row = self
                 .store
-                .insert_client(name.as_str(), scope, &hex::encode(token_digest(&token)), &audit)
+                .insert_client(
+                    name.as_str(),
+                    scope,
+                    &hex::encode(token_digest(&token)),
+                    &audit,
+                    sealed.as_ref().map(|f| f as Answering<'_, ClientRow>),
+                )
                 .await?;
             self.access.stored_token_drawn();
             tracing::info!(id = %row.id, name = %row.name, scope = scope.as_str(), "client created");
-            let first = row.tokens[0].clone();
-            Ok((
-                ClientView::from(row),
-                DrawnToken {
-                    id: first.id,
-                    token,
-                    created_at: first.created_at,
-                },
-            ))
+            Ok(answer(&row))
+        }
+            .await;
+            self.finish(keyed, written).await
         }
         .await;
         self.refused(&entry, result).await
@@ -162,27 +184,45 @@ impl Service {
         &self,
         caller: &Caller,
         client_id: &str,
-    ) -> Result<DrawnToken, ServiceError> {
+        keyed: Option<&Keyed<'_, DrawnToken>>,
+    ) -> Result<Outcome<DrawnToken>, ServiceError> {
         let entry = self
             .entry(caller, action::TOKEN_CREATE, None)
             .with_detail(serde_json::json!({"client": client_id}));
         let result = async {
-            if let Some(e) = configured_refused(client_id) {
-                return Err(e);
+            let sealer = match self.begin(keyed).await? {
+                Begun::Replayed(answer) => return Ok(Outcome::Replayed(answer)),
+                Begun::Write(sealer) => sealer,
+            };
+            let seal = sealer.as_ref().map(|s| move |w: &DrawnToken| s.seal(w));
+            let answering = seal.as_ref().map(|f| f as Answering<'_, DrawnToken>);
+            let written: Result<_, ServiceError> = async {
+                if let Some(e) = configured_refused(client_id) {
+                    return Err(e);
+                }
+                let token = draw_token();
+                let drawn = |row: &TokenRow| DrawnToken {
+                    id: row.id.clone(),
+                    token: token.clone(),
+                    created_at: row.created_at.clone(),
+                };
+                let sealed = answering.map(|render| move |row: &TokenRow| render(&drawn(row)));
+                let row = self
+                    .store
+                    .insert_token(
+                        client_id,
+                        &hex::encode(token_digest(&token)),
+                        &entry,
+                        sealed.as_ref().map(|f| f as Answering<'_, TokenRow>),
+                    )
+                    .await?
+                    .ok_or_else(|| unknown_client(client_id))?;
+                self.access.stored_token_drawn();
+                tracing::info!(client = client_id, token = %row.id, "token drawn");
+                Ok(drawn(&row))
             }
-            let token = draw_token();
-            let row = self
-                .store
-                .insert_token(client_id, &hex::encode(token_digest(&token)), &entry)
-                .await?
-                .ok_or_else(|| unknown_client(client_id))?;
-            self.access.stored_token_drawn();
-            tracing::info!(client = client_id, token = %row.id, "token drawn");
-            Ok(DrawnToken {
-                id: row.id,
-                token,
-                created_at: row.created_at,
-            })
+            .await;
+            self.finish(keyed, written).await
         }
         .await;
         self.refused(&entry, result).await

@@ -15,11 +15,12 @@
 //! before keep the model they started with.
 use super::audit::action;
 use super::auth::Caller;
+use super::idempotency::{Begun, Keyed, Outcome};
 use super::input::{MAX_ENROLL_TRIALS, MAX_ESTIMATE_FRAMES, normalize_frame};
 use super::{Service, ServiceError};
 use crate::estimation::enrollment::{EnrollmentSummary, EnrollmentTrial, enroll};
 use crate::estimation::{EstimationError, Model, Normalization, Sensors, UserModel};
-use crate::store::{CalibrationMode, CalibrationRow, CalibrationUpdate};
+use crate::store::{Answering, CalibrationMode, CalibrationRow, CalibrationUpdate};
 
 /// One trial as a client sends it: a motion of the model, from open hand to its
 /// completion; frames raw or normalized as the calibration takes them.
@@ -110,14 +111,37 @@ pub async fn enroll_model(
 impl Service {
     /// Adds the trials to a stored calibration's model, in place (see the module's
     /// header): the calibration as stored after, and the trials per motion it now holds.
+    /// With `keyed`, a retry of the same request gets the first one's answer (and the
+    /// trials are not enrolled twice).
     pub async fn enroll_calibration(
         &self,
         caller: &Caller,
         id: &str,
         trials: Vec<TrialInput>,
-    ) -> Result<(CalibrationRow, EnrollmentSummary), ServiceError> {
+        keyed: Option<&Keyed<'_, (CalibrationRow, EnrollmentSummary)>>,
+    ) -> Result<Outcome<(CalibrationRow, EnrollmentSummary)>, ServiceError> {
         let entry = self.entry(caller, action::CALIBRATION_ENROLL, Some(id));
-        let result = self.enroll_as(caller, id, trials, &entry).await;
+        let result = async {
+            let sealer = match self.begin(keyed).await? {
+                Begun::Replayed(answer) => return Ok(Outcome::Replayed(answer)),
+                Begun::Write(sealer) => sealer,
+            };
+            let seal = sealer
+                .as_ref()
+                .map(|s| move |written: &(CalibrationRow, EnrollmentSummary)| s.seal(written));
+            let written = self
+                .enroll_as(
+                    caller,
+                    id,
+                    trials,
+                    &entry,
+                    seal.as_ref()
+                        .map(|f| f as Answering<'_, (CalibrationRow, EnrollmentSummary)>),
+                )
+                .await;
+            self.finish(keyed, written).await
+        }
+        .await;
         self.refused(&entry, result).await
     }
 
@@ -127,11 +151,26 @@ impl Service {
         id: &str,
         trials: Vec<TrialInput>,
         entry: &crate::store::Audit,
+        answering: Option<Answering<'_, (CalibrationRow, EnrollmentSummary)>>,
     ) -> Result<(CalibrationRow, EnrollmentSummary), ServiceError> {
         for _ in 0..ATTEMPTS {
             let row = self.calibration(&caller.principal, id).await?;
             let prepared = prepare_trials(&trials, row.normalization.as_ref())?;
-            let (model, summary) = enroll_model(row.model, prepared).await?;
+            let (model, summary) = enroll_model(row.model.clone(), prepared).await?;
+            // The answer is the calibration as the update leaves it.
+            let answer = answering.map(|render| {
+                render(&(
+                    CalibrationRow {
+                        mode: CalibrationMode::Enrolled,
+                        hand_size_cm: model.hand_size_cm,
+                        extrapolated: model.extrapolated,
+                        model: model.clone(),
+                        revision: row.revision + 1,
+                        ..row.clone()
+                    },
+                    summary.clone(),
+                ))
+            });
             let updated = self
                 .store
                 .update_calibration(
@@ -143,6 +182,7 @@ impl Service {
                         from_revision: row.revision,
                     },
                     entry,
+                    answer.as_ref(),
                 )
                 .await?;
             if updated {

@@ -150,6 +150,15 @@ impl ServiceError {
             | ServiceError::Store(StoreError::DuplicateClient(_)) => {
                 p(C::Conflict, self.to_string())
             }
+            // Answered with the stored answer by the service; should it get here, the
+            // retry will be.
+            ServiceError::Store(StoreError::KeyTaken) => Problem {
+                retry_after_s: Some(1),
+                ..p(
+                    C::Conflict,
+                    "a request with this Idempotency-Key was being handled at the same time; retry it".into(),
+                )
+            },
             // The database busy, full, unreachable or slow: retrying can help, so say
             // when. The cause (paths, hosts, the database's message) goes to the log.
             ServiceError::Store(e @ StoreError::Unavailable { kind, .. }) => {

@@ -13,6 +13,7 @@ pub mod calibrations;
 pub mod clients;
 pub mod enrollment;
 pub mod error;
+pub mod idempotency;
 pub mod input;
 pub mod output;
 pub mod sessions;
@@ -34,6 +35,8 @@ pub struct Service {
     pub tickets: tickets::Tickets,
     pub sessions: sessions::Sessions,
     pub recorder: sessions::Recorder,
+    /// How long answers of writes sent with an `Idempotency-Key` are kept.
+    pub idempotency_ttl: std::time::Duration,
     /// Prepared calibrations by id and revision: a calibration changed in place (an
     /// enrollment, on any server) has a new revision, so its next use prepares it anew.
     models: Arc<quick_cache::sync::Cache<(String, i64), Arc<calibrations::PreparedCalibration>>>,
@@ -53,6 +56,7 @@ impl Service {
             tickets: tickets::Tickets::new(&config.admin_token),
             sessions: sessions::Sessions::new(config.max_sessions),
             recorder: sessions::Recorder::start(store.clone()),
+            idempotency_ttl: config.idempotency_ttl,
             models: Arc::new(quick_cache::sync::Cache::new(
                 calibrations::MODEL_CACHE_CAPACITY,
             )),

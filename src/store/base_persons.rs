@@ -3,6 +3,7 @@
 //! held one (so bundled profiles are loaded once).
 use super::audit::Audit;
 use super::conn::{Lease, Row};
+use super::idempotency::{Answering, answer_in};
 use super::{BasePersonRow, BasePersonSummary, Lock, Store, StoreError, from_json, to_json};
 use crate::clock::now_rfc3339;
 use crate::estimation::user_model::MIN_HAND_SIZE_GAP_CM;
@@ -155,11 +156,13 @@ impl Store {
         profile: BasePerson,
         diagnostics: Option<FitDiagnostics>,
         audit: &Audit,
+        answering: Option<Answering<'_, BasePersonRow>>,
     ) -> Result<BasePersonRow, StoreError> {
         self.write(Lock::BasePersons, async |c| {
             let mut rows = Self::insert_rows(c, &[(profile, diagnostics)]).await?;
             let row = rows.remove(0);
             audit.write_in(c, Some(&row.id)).await?;
+            answer_in(c, answering, &row).await?;
             Ok(row)
         })
         .await
@@ -172,6 +175,7 @@ impl Store {
         profile: BasePerson,
         diagnostics: Option<FitDiagnostics>,
         audit: &Audit,
+        answering: Option<Answering<'_, BasePersonRow>>,
     ) -> Result<Option<BasePersonRow>, StoreError> {
         self.write(Lock::BasePersons, async |c| {
             let found = c
@@ -207,6 +211,7 @@ impl Store {
             .await
             .map_err(name_taken(&row.name))?;
             audit.write_in(c, None).await?;
+            answer_in(c, answering, &row).await?;
             Ok(Some(row))
         })
         .await

@@ -2,6 +2,7 @@
 //! listed newest first; a model changed in place (an enrollment) bumps the row's
 //! `revision`, which servers compare to know a prepared model is still current.
 use super::audit::Audit;
+use super::idempotency::{Answering, Sealed, answer_in};
 use super::records::Erased;
 use super::{
     CalibrationRow, CalibrationSummary, CalibrationUpdate, Lock, NewCalibration, Store, StoreError,
@@ -14,6 +15,7 @@ impl Store {
         &self,
         new: NewCalibration,
         audit: &Audit,
+        answering: Option<Answering<'_, CalibrationRow>>,
     ) -> Result<CalibrationRow, StoreError> {
         let row = CalibrationRow {
             id: uuid::Uuid::new_v4().to_string(),
@@ -45,7 +47,7 @@ impl Store {
             .execute()
             .await?;
             audit.write_in(c, Some(&row.id)).await?;
-            Ok(())
+            answer_in(c, answering, &row).await
         })
         .await?;
         Ok(row)
@@ -171,6 +173,10 @@ impl Store {
                     .bind(id.as_str())
                     .execute()
                     .await?;
+                c.query("DELETE FROM idempotency WHERE object = $1")
+                    .bind(id.as_str())
+                    .execute()
+                    .await?;
             }
             let erased = Erased {
                 user: user.to_string(),
@@ -226,6 +232,7 @@ impl Store {
         id: &str,
         update: CalibrationUpdate,
         audit: &Audit,
+        answer: Option<&Sealed>,
     ) -> Result<bool, StoreError> {
         self.write(Lock::Rows, async |c| {
             let n = c
@@ -243,6 +250,9 @@ impl Store {
                 .await?;
             if n == 1 {
                 audit.write_in(c, None).await?;
+                if let Some(answer) = answer {
+                    answer.write_in(c).await?;
+                }
             }
             Ok(n == 1)
         })

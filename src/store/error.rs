@@ -82,6 +82,10 @@ pub enum StoreError {
         "base person {name:?} has the same hand size ({hand_size_cm} cm); hand sizes of base persons must differ by at least {MIN_HAND_SIZE_GAP_CM} cm"
     )]
     DuplicateHandSize { name: String, hand_size_cm: f64 },
+    /// Another write with the same idempotency key committed first: this one is
+    /// rolled back, and its caller answers with what was stored.
+    #[error("a write with this Idempotency-Key was stored first")]
+    KeyTaken,
     /// Client names are unique, deleted clients' included (their entries name them).
     #[error("a client named {0:?} exists already")]
     DuplicateClient(String),
@@ -134,6 +138,7 @@ impl StoreError {
             StoreError::DuplicateName(_)
                 | StoreError::DuplicateHandSize { .. }
                 | StoreError::DuplicateClient(_)
+                | StoreError::KeyTaken
         )
     }
 

@@ -26,6 +26,7 @@ mod calibrations;
 mod conn;
 mod error;
 mod health;
+pub mod idempotency;
 pub mod postgres;
 pub mod principals;
 mod records;
@@ -36,6 +37,7 @@ pub mod sqlite;
 pub use audit::{AUDIT_RETENTION, Actor, Audit, AuditQuery, AuditRecord};
 pub use error::{StoreError, Unavailable};
 pub use health::{PING_DEADLINE, PROBE_DEADLINE};
+pub use idempotency::{Answering, Sealed, StoredAnswer};
 pub use principals::{ClientRow, ClientScope, Revocations, TokenOwner, TokenRow};
 pub use records::{
     BasePersonRow, BasePersonSummary, CalibrationMode, CalibrationRow, CalibrationSummary,

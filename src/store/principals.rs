@@ -3,6 +3,7 @@
 //! servers poll to learn of revocations made anywhere.
 use super::audit::Audit;
 use super::conn::Lease;
+use super::idempotency::{Answering, answer_in};
 use super::{Lock, Store, StoreError};
 use crate::clock::now_rfc3339;
 
@@ -148,6 +149,7 @@ impl Store {
         scope: ClientScope,
         hash: &str,
         audit: &Audit,
+        answering: Option<Answering<'_, ClientRow>>,
     ) -> Result<ClientRow, StoreError> {
         let id = uuid::Uuid::new_v4().to_string();
         self.write(Lock::Rows, async |c| {
@@ -170,14 +172,16 @@ impl Store {
             let token = insert_token(c, &id, hash).await?;
             bump(c).await?;
             audit.write_in(c, Some(&id)).await?;
-            Ok(ClientRow {
+            let row = ClientRow {
                 id: id.clone(),
                 name: name.to_string(),
                 scope,
                 created_at,
                 deleted_at: None,
                 tokens: vec![token],
-            })
+            };
+            answer_in(c, answering, &row).await?;
+            Ok(row)
         })
         .await
     }
@@ -213,6 +217,7 @@ impl Store {
         client_id: &str,
         hash: &str,
         audit: &Audit,
+        answering: Option<Answering<'_, TokenRow>>,
     ) -> Result<Option<TokenRow>, StoreError> {
         self.write(Lock::Rows, async |c| {
             let live = c
@@ -226,6 +231,7 @@ impl Store {
             let token = insert_token(c, client_id, hash).await?;
             bump(c).await?;
             audit.write_in(c, Some(&token.id)).await?;
+            answer_in(c, answering, &token).await?;
             Ok(Some(token))
         })
         .await

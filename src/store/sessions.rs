@@ -200,6 +200,9 @@ pub(super) async fn prune_periodically(store: Weak<Inner>, stop: CancellationTok
         if let Err(e) = store.prune_sessions().await {
             tracing::warn!(error = %crate::error_chain::chain(&e), "session records could not be pruned; trying again later");
         }
+        if let Err(e) = store.prune_idempotency().await {
+            tracing::warn!(error = %crate::error_chain::chain(&e), "expired idempotent answers could not be pruned; trying again later");
+        }
         if let Err(e) = store.prune_audit().await {
             tracing::warn!(error = %crate::error_chain::chain(&e), "audit entries could not be pruned; trying again later");
         }

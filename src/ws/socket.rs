@@ -444,7 +444,10 @@ mod tests {
             .collect();
         let model = fixed_model(std::slice::from_ref(&bp), 0, None, &fist).unwrap();
         let audit = crate::store::Audit::new(&Default::default(), "test", None);
-        let row = store.insert_base_person(bp, None, &audit).await.unwrap();
+        let row = store
+            .insert_base_person(bp, None, &audit, None)
+            .await
+            .unwrap();
         let cal = store
             .insert_calibration(
                 NewCalibration {
@@ -456,6 +459,7 @@ mod tests {
                     owner: None,
                 },
                 &audit,
+                None,
             )
             .await
             .unwrap();

@@ -17,6 +17,7 @@ mod estimation_props;
 mod eval;
 mod full_path;
 mod hand_joints;
+mod idempotency;
 mod joints_path;
 mod measured_hand_size;
 mod openapi;

@@ -101,7 +101,7 @@ async fn base_persons_are_stored_whole_and_refused_alike() {
         // A hand size that is not a short decimal: read back to the last bit.
         let h = 17.0 + std::f64::consts::PI / 100.0;
         let a = store
-            .insert_base_person(profile("a", h), None, &audit())
+            .insert_base_person(profile("a", h), None, &audit(), None)
             .await
             .unwrap();
         let got = store.get_base_person(&a.id).await.unwrap().unwrap();
@@ -112,14 +112,14 @@ async fn base_persons_are_stored_whole_and_refused_alike() {
         assert!(v1 > v0, "{b}: an insert bumps the version");
 
         match store
-            .insert_base_person(profile("a", 20.0), None, &audit())
+            .insert_base_person(profile("a", 20.0), None, &audit(), None)
             .await
         {
             Err(StoreError::DuplicateName(n)) => assert_eq!(n, "a", "{b}"),
             other => panic!("{b}: {other:?}"),
         }
         match store
-            .insert_base_person(profile("near", h + 0.04), None, &audit())
+            .insert_base_person(profile("near", h + 0.04), None, &audit(), None)
             .await
         {
             Err(StoreError::DuplicateHandSize { name, .. }) => assert_eq!(name, "a", "{b}"),
@@ -136,7 +136,7 @@ async fn base_persons_are_stored_whole_and_refused_alike() {
         );
 
         let c = store
-            .insert_base_person(profile("c", 12.5), None, &audit())
+            .insert_base_person(profile("c", 12.5), None, &audit(), None)
             .await
             .unwrap();
         let list = store.list_base_persons().await.unwrap();
@@ -165,7 +165,7 @@ async fn base_persons_are_stored_whole_and_refused_alike() {
             None
         );
         let replaced = store
-            .replace_base_person(&c.id, profile("c3", 13.0), None, &audit())
+            .replace_base_person(&c.id, profile("c3", 13.0), None, &audit(), None)
             .await
             .unwrap()
             .unwrap();
@@ -176,7 +176,7 @@ async fn base_persons_are_stored_whole_and_refused_alike() {
         );
         assert!(matches!(
             store
-                .replace_base_person(&c.id, profile("c4", h), None, &audit())
+                .replace_base_person(&c.id, profile("c4", h), None, &audit(), None)
                 .await,
             Err(StoreError::DuplicateHandSize { .. })
         ));
@@ -211,13 +211,13 @@ async fn calibrations_and_sessions_round_trip() {
         let store = Store::open(&db.url).await.unwrap();
         let base = profile("base", 18.0);
         let row = store
-            .insert_base_person(base.clone(), None, &audit())
+            .insert_base_person(base.clone(), None, &audit(), None)
             .await
             .unwrap();
         let mut ids = Vec::new();
         for user in ["u1", "u2", "u1"] {
             let cal = store
-                .insert_calibration(calibration(&base, &row.id, user), &audit())
+                .insert_calibration(calibration(&base, &row.id, user), &audit(), None)
                 .await
                 .unwrap();
             ids.push(cal.id);
@@ -373,6 +373,7 @@ async fn replicas_see_each_others_writes_and_keep_the_rules_between_them() {
                 profile(&format!("q{i}"), 20.0 + 0.01 * i as f64),
                 None,
                 &entry,
+                None,
             )
         }))
         .await;
@@ -532,7 +533,7 @@ async fn an_existing_sqlite_database_opens_with_its_migration_history() {
     assert_eq!(old.profile, profile("old", 18.0));
     assert!(store.has_held_base_persons().await.unwrap());
     store
-        .insert_base_person(profile("new", 20.0), None, &audit())
+        .insert_base_person(profile("new", 20.0), None, &audit(), None)
         .await
         .unwrap();
     store.close().await;
@@ -588,13 +589,13 @@ async fn an_unreachable_database_is_named_and_a_lost_one_is_unavailable() {
     };
     let store = Store::open(&url).await.unwrap();
     store
-        .insert_base_person(profile("kept", 18.0), None, &audit())
+        .insert_base_person(profile("kept", 18.0), None, &audit(), None)
         .await
         .unwrap();
     cluster.stop();
     let started = std::time::Instant::now();
     let e = store
-        .insert_base_person(profile("lost", 19.0), None, &audit())
+        .insert_base_person(profile("lost", 19.0), None, &audit(), None)
         .await
         .unwrap_err();
     assert_eq!(
@@ -606,7 +607,7 @@ async fn an_unreachable_database_is_named_and_a_lost_one_is_unavailable() {
     assert!(started.elapsed() < handfit::store::OPERATION_DEADLINE);
     cluster.run();
     store
-        .insert_base_person(profile("after", 19.0), None, &audit())
+        .insert_base_person(profile("after", 19.0), None, &audit(), None)
         .await
         .unwrap();
     store.readiness().await.unwrap();
