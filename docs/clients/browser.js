@@ -10,20 +10,50 @@
 // Authorization header of REST calls only: the socket is opened with a single-use
 // ticket asked for with that header, never with the token in its URL.
 
-/** Calls the REST API; a refusal throws an Error with the server's problem detail. */
-async function rest(baseUrl, method, path, { token, body } = {}) {
+/**
+ * Calls the REST API; a refusal throws an Error with the server's problem detail. A
+ * write given a `key` is sent with it as its Idempotency-Key and retried with the same
+ * key when the answer says to (503, 408, 429) or never comes (a dropped connection):
+ * the server answers a retry of a write it made with the first answer, so it is made
+ * once.
+ */
+async function rest(baseUrl, method, path, { token, body, key } = {}) {
   const headers = { Accept: 'application/json' };
   if (token) headers.Authorization = `Bearer ${token}`;
   if (body !== undefined) headers['Content-Type'] = 'application/json';
-  const res = await fetch(baseUrl + path, { method, headers, body: body === undefined ? undefined : JSON.stringify(body) });
-  const answer = res.status === 204 ? null : await res.json();
-  if (!res.ok) throw new Error(`${method} ${path}: ${res.status} ${answer?.code}: ${answer?.detail}`);
-  return answer;
+  if (key) headers['Idempotency-Key'] = key;
+  const attempts = key ? 6 : 1;
+  for (let attempt = 1; ; attempt++) {
+    let res;
+    try {
+      res = await fetch(baseUrl + path, { method, headers, body: body === undefined ? undefined : JSON.stringify(body) });
+    } catch (e) {
+      if (attempt >= attempts) throw e;
+      await new Promise((r) => setTimeout(r, 250 * 2 ** attempt));
+      continue;
+    }
+    if ([503, 408, 429].includes(res.status) && attempt < attempts) {
+      const after = Number(res.headers.get('Retry-After'));
+      await new Promise((r) => setTimeout(r, Math.min(5000, after > 0 ? after * 1000 : 250 * 2 ** attempt)));
+      continue;
+    }
+    const answer = res.status === 204 ? null : await res.json();
+    if (!res.ok) throw new Error(`${method} ${path}: ${res.status} ${answer?.code}: ${answer?.detail}`);
+    return answer;
+  }
+}
+
+/** A new random Idempotency-Key (getRandomValues works outside secure contexts too). */
+function newKey() {
+  const bytes = crypto.getRandomValues(new Uint8Array(16));
+  return Array.from(bytes, (b) => b.toString(16).padStart(2, '0')).join('');
 }
 
 /** Calibrates a user from one clenched fist (frames of 5 values, thumb first). */
 export function calibrate(baseUrl, { user, fist, normalization, mode, token }) {
-  return rest(baseUrl, 'POST', '/v1/calibrations', { token, body: { user, fist, normalization, mode } });
+  return rest(baseUrl, 'POST', '/v1/calibrations', {
+    token, body: { user, fist, normalization, mode }, key: newKey(),
+  });
 }
 
 /** The WebSocket URL of a calibration's stream, with a ticket when a token is given. */

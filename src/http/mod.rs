@@ -196,8 +196,16 @@ pub fn cors(origins: &[crate::config::Origin]) -> Option<tower_http::cors::CorsL
                 Method::PATCH,
                 Method::DELETE,
             ])
-            .allow_headers([header::AUTHORIZATION, header::CONTENT_TYPE])
-            .expose_headers([header::LOCATION, header::RETRY_AFTER])
+            .allow_headers([
+                header::AUTHORIZATION,
+                header::CONTENT_TYPE,
+                header::HeaderName::from_static(extract::IDEMPOTENCY_KEY),
+            ])
+            .expose_headers([
+                header::LOCATION,
+                header::RETRY_AFTER,
+                header::HeaderName::from_static(extract::IDEMPOTENT_REPLAYED),
+            ])
             .max_age(Duration::from_secs(600)),
     )
 }

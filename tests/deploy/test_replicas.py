@@ -18,7 +18,9 @@ it, in this order, each bounded in time and starting by putting the stack right 
                 `handfit load --reconnect` through the balancer and writes made on that
                 replica: every session it held is open again within 2 s through
                 another, no other session drops, no frame fails but those in flight,
-                and every write it acknowledged is there afterwards
+                and every write it acknowledged is there afterwards; writes sent with
+                an Idempotency-Key and retried until answered leave exactly one
+                calibration per key
   test_rolling  every replica restarted in turn (SIGTERM, start, back in the balancer)
                 under `handfit load --reconnect` and HTTP reads and writes through the
                 balancer: nothing fails but the frames in flight at each drop, reported
@@ -29,7 +31,8 @@ it, in this order, each bounded in time and starting by putting the stack right 
                 nothing
   test_pg_kill  PostgreSQL killed and started again: every replica is unready meanwhile
                 and ready again afterwards without a restart of its own; writes made
-                before are there, writes after succeed, live sessions go on
+                before are there, writes after succeed, live sessions go on; keyed
+                writes retried through it leave exactly one calibration per key
   test_load     `handfit load` against one replica directly, through the balancer to
                 that one replica, and through the balancer to three: figures; nothing
                 may be lost
@@ -247,9 +250,9 @@ class Stack:
 
     # ----- HTTP -----
 
-    def balancer(self, method, path, body=None, auth=True, timeout=10):
+    def balancer(self, method, path, body=None, auth=True, timeout=10, headers=None):
         """A request through the balancer, from this host."""
-        headers = {"Content-Type": "application/json"}
+        headers = {"Content-Type": "application/json", **(headers or {})}
         if auth:
             headers["Authorization"] = f"Bearer {self.token}"
         data = None if body is None else json.dumps(body).encode()
@@ -491,6 +494,65 @@ class Writer(threading.Thread):
         self.join(timeout=15)
 
 
+class KeyedWriter(threading.Thread):
+    """Writes calibrations through the balancer until stopped, each with a key of its
+    own (and a user named after it), retried with that key until it is answered 201:
+    through 503s, 408s and dropped connections, as the documented clients do. Every
+    key must end with exactly one stored calibration."""
+
+    RETRY_FOR_S = 60
+
+    def __init__(self, stack):
+        super().__init__(daemon=True)
+        self.stack = stack
+        self.fist = recording_fist("user-19.1")
+        self.answered, self.retries, self.unanswered = {}, 0, []
+        self.done = threading.Event()
+
+    def run(self):
+        while not self.done.is_set():
+            key = secrets.token_hex(12)
+            body = {"user": f"keyed-{key}", "fist": self.fist}
+            t0 = time.monotonic()
+            while True:
+                try:
+                    r = self.stack.balancer("POST", "/v1/calibrations", body, timeout=10,
+                                            headers={"Idempotency-Key": key})
+                    if r.status == 201:
+                        self.answered[key] = r.json()["id"]
+                        break
+                    if r.status not in (503, 408, 429):
+                        self.unanswered.append(f"{key}: {r.status} {r.body[:120]}")
+                        break
+                except (OSError, urllib.error.URLError):
+                    pass
+                if time.monotonic() - t0 > self.RETRY_FOR_S:
+                    self.unanswered.append(f"{key}: no answer in {self.RETRY_FOR_S} s")
+                    break
+                self.retries += 1
+                time.sleep(0.2)
+            time.sleep(0.02)
+
+    def stop(self):
+        self.done.set()
+        self.join(timeout=self.RETRY_FOR_S + 15)
+
+    def check(self, checks, case):
+        """Exactly one stored calibration per key, the one its answer named."""
+        checks.check(not self.unanswered, f"every keyed write was answered 201 in the end", str(self.unanswered[:3]))
+        checks.check(len(self.answered) > 0, f"{len(self.answered)} keyed writes through the balancer")
+        wrong = []
+        for key, cid in self.answered.items():
+            got = self.stack.balancer("GET", f"/v1/calibrations?user=keyed-{key}")
+            ids = [c["id"] for c in got.json()["calibrations"]] if got.status == 200 else [f"status {got.status}"]
+            if ids != [cid]:
+                wrong.append((key, cid, ids))
+        checks.check(not wrong, f"one stored calibration per key, {len(self.answered)} keys, after {self.retries} retries",
+                     str(wrong[:3]))
+        checks.figure(case, f"keyed writes: {len(self.answered)} keys retried {self.retries} times in all, "
+                            f"one stored calibration each (no duplicate, none lost)")
+
+
 # ----- restoring the stack between cases -----
 
 def whole(stack, limit=60):
@@ -723,8 +785,10 @@ def test_kill(stack, checks):
     checks.ok(f"{n} sessions through the balancer: {counts}")
     inside = Writer(stack, container=victim)
     through = Writer(stack)
+    keyed = KeyedWriter(stack)
     inside.start()
     through.start()
+    keyed.start()
     time.sleep(2)
     kill_ms = now_ms()
     run(["docker", "kill", victim])
@@ -732,6 +796,7 @@ def test_kill(stack, checks):
     time.sleep(3)
     inside.stop()
     through.stop()
+    keyed.stop()
     rep = load.result(60)
     load_clean(checks, rep, "under the kill")
     drops = rep["interruptions"]
@@ -754,6 +819,7 @@ def test_kill(stack, checks):
     checks.check(not missing, f"all {len(inside.acked) + len(through.acked)} acknowledged writes are there", f"missing {missing[:5]}")
     checks.figure("kill", f"writes: {len(inside.acked)} acknowledged by the killed replica, "
              f"{len(through.acked)} through the balancer, none lost")
+    keyed.check(checks, "kill")
 
 
 class Http(threading.Thread):
@@ -876,6 +942,9 @@ def test_pg_kill(stack, checks):
     checks.ok(f"{n} sessions through the balancer: {counts}")
     before = stack.balancer("POST", "/v1/calibrations", {"user": "before-kill", "fist": recording_fist("user-17.6")})
     checks.check(before.status == 201, "a write through the balancer before", repr(before))
+    keyed = KeyedWriter(stack)
+    keyed.start()
+    time.sleep(1)
     pg = stack.postgres()
     t0 = time.monotonic()
     run(["docker", "kill", pg])
@@ -905,6 +974,9 @@ def test_pg_kill(stack, checks):
          f"all in the balancer after {up:.1f} s")
     now = {c: stack.inspect(c, "{{.State.StartedAt}} {{.RestartCount}}") for c in reps}
     checks.check(now == started, "no replica was restarted", f"{started} then {now}")
+    time.sleep(1)
+    keyed.stop()
+    keyed.check(checks, "pg-kill")
     for c in reps:
         w = stack.on(c, "POST", "/v1/calibrations", {"user": "after-kill", "fist": recording_fist("user-17.6")})
         checks.check(w.status == 201, f"a write through {c} after", repr(w))
