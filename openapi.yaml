@@ -157,7 +157,6 @@ components:
         scope: { type: string, enum: [admin, client] }
         configured: { type: boolean, description: 'True for a principal of the command line (not stored; its token is not listed and cannot be revoked here).' }
         created_at: { type: string }
-        deleted_at: { type: string }
         tokens:
           type: array
           items:
@@ -1099,7 +1098,7 @@ paths:
     delete:
       tags: [clients]
       summary: Delete a stored client; its tokens are revoked and its streams closed (4001).
-      description: Its calibrations stay (the admin sees them; `DELETE /v1/users/{user}` erases them). Its name stays taken. A configured principal cannot be deleted here (409).
+      description: 'Its calibrations stay (the admin sees them; `DELETE /v1/users/{user}` erases them). It is gone from the listing and answers 404 from then on; its name stays taken, and its audit entries keep naming it. A configured principal cannot be deleted here (409).'
       security: [{ admin: [] }]
       responses:
         '204': { description: Deleted. }
@@ -1160,7 +1159,7 @@ paths:
       security: [{ admin: [] }]
       parameters:
         - { name: limit, in: query, required: false, schema: { type: integer, minimum: 1, maximum: 1000, default: 100 } }
-        - { name: before, in: query, required: false, schema: { type: integer }, description: 'Entries with a smaller `seq` only: the next page after an entry.' }
+        - { name: before, in: query, required: false, schema: { type: integer, minimum: 1, maximum: 9223372036854775807 }, description: 'Entries with a smaller `seq` only: the next page after an entry.' }
         - { name: principal, in: query, required: false, schema: { type: string } }
         - { name: action, in: query, required: false, schema: { type: string }, description: 'E.g. `calibration.create`.' }
         - { name: object, in: query, required: false, schema: { type: string } }

@@ -81,6 +81,13 @@ impl Service {
         limit: Option<usize>,
     ) -> Result<Vec<AuditRecord>, ServiceError> {
         query.limit = super::input::list_limit(limit)?;
+        if let Some(before) = query.before
+            && before < 1
+        {
+            return Err(ServiceError::invalid(format!(
+                "before is {before}; it must be a sequence number, 1 or more"
+            )));
+        }
         Ok(self.store.list_audit(&query).await?)
     }
 }

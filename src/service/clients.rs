@@ -30,8 +30,6 @@ pub struct ClientView {
     pub configured: bool,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub created_at: Option<String>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub deleted_at: Option<String>,
     pub tokens: Vec<TokenRow>,
 }
 
@@ -43,7 +41,6 @@ impl From<ClientRow> for ClientView {
             scope: c.scope,
             configured: false,
             created_at: Some(c.created_at),
-            deleted_at: c.deleted_at,
             tokens: c.tokens,
         }
     }
@@ -148,7 +145,6 @@ impl Service {
                 scope: p.scope,
                 configured: true,
                 created_at: None,
-                deleted_at: None,
                 tokens: Vec::new(),
             })
             .chain(stored.into_iter().map(ClientView::from))
@@ -167,7 +163,6 @@ impl Service {
                 scope: p.scope,
                 configured: true,
                 created_at: None,
-                deleted_at: None,
                 tokens: Vec::new(),
             });
         }
@@ -260,7 +255,9 @@ impl Service {
     }
 
     /// Deletes a client: its tokens revoked, its streams closed; its calibrations stay
-    /// (the admin sees them; erase them with `DELETE /v1/users/{user}`).
+    /// (the admin sees them; erase them with `DELETE /v1/users/{user}`). A deleted
+    /// client is gone from the listing and answers 404; its row stays, so its name is
+    /// not used twice and its audit entries keep naming it.
     pub async fn delete_client(&self, caller: &Caller, id: &str) -> Result<(), ServiceError> {
         let entry = self.entry(caller, action::CLIENT_DELETE, Some(id));
         let result = async {
@@ -271,10 +268,10 @@ impl Service {
                 Some(c) => c.tokens.into_iter().map(|t| t.id).collect(),
                 None => return Err(unknown_client(id)),
             };
-            self.store
-                .delete_client(id, &entry)
-                .await?
-                .ok_or_else(|| unknown_client(id))?;
+            match self.store.delete_client(id, &entry).await? {
+                Some(true) => {}
+                _ => return Err(unknown_client(id)),
+            }
             self.sessions.close_for_tokens(&tokens);
             tracing::info!(id, "client deleted");
             Ok(())

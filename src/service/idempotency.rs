@@ -34,11 +34,8 @@ pub struct RetryKey(String);
 impl RetryKey {
     pub fn parse(value: &[u8]) -> Result<RetryKey, ServiceError> {
         let bad = |why: &str| ServiceError::invalid(format!("the Idempotency-Key header {why}"));
-        // A quoted string (the draft's sf-string form) is taken without its quotes.
-        let value = match value {
-            [b'"', inner @ .., b'"'] => inner,
-            v => v,
-        };
+        // The draft's header is a structured-field string (quoted); the quotes, when
+        // sent, are taken as part of the key, as any visible character is.
         if value.is_empty() {
             return Err(bad("is empty"));
         }
@@ -241,8 +238,11 @@ mod tests {
     #[test]
     fn keys_are_visible_ascii_of_bounded_length() {
         assert!(RetryKey::parse(b"8e03978e-40d5-43e8-bc93-6894a57f9324").is_ok());
-        assert_eq!(RetryKey::parse(b"\"abc\"").unwrap(), RetryKey("abc".into()));
-        for bad in [&b""[..], b"\"\"", b"a b", b"\xff", &[b'k'; 256]] {
+        assert_eq!(
+            RetryKey::parse(b"\"abc\"").unwrap(),
+            RetryKey("\"abc\"".into())
+        );
+        for bad in [&b""[..], b"a b", b"\xff", &[b'k'; 256]] {
             assert!(RetryKey::parse(bad).is_err(), "{bad:?}");
         }
     }

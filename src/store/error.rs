@@ -87,7 +87,9 @@ pub enum StoreError {
     #[error("a write with this Idempotency-Key was stored first")]
     KeyTaken,
     /// Client names are unique, deleted clients' included (their entries name them).
-    #[error("a client named {0:?} exists already")]
+    #[error(
+        "the client name {0:?} is taken (by a client, or by one deleted: names are not used twice)"
+    )]
     DuplicateClient(String),
     #[error("{}", kind.detail())]
     Unavailable {

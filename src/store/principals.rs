@@ -186,11 +186,11 @@ impl Store {
         .await
     }
 
-    /// Every client, deleted ones included, by name.
+    /// The clients not deleted, by name.
     pub async fn list_clients(&self) -> Result<Vec<ClientRow>, StoreError> {
         self.read(async |c| {
             let ids: Vec<String> = c
-                .query("SELECT id FROM clients ORDER BY name")
+                .query("SELECT id FROM clients WHERE deleted_at IS NULL ORDER BY name")
                 .fetch_all()
                 .await?
                 .iter()
@@ -207,8 +207,11 @@ impl Store {
         .await
     }
 
+    /// A client that is not deleted.
     pub async fn get_client(&self, id: &str) -> Result<Option<ClientRow>, StoreError> {
-        self.read(async |c| client_in(c, id).await).await
+        self.read(async |c| client_in(c, id).await)
+            .await
+            .map(|row| row.filter(|r| r.deleted_at.is_none()))
     }
 
     /// A new token for a client that is not deleted; `None` when there is none such.

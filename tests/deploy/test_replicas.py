@@ -731,25 +731,40 @@ def test_revoke(stack, checks):
         held = {r: stack.sessions_open(r) for r in reps}
         holder = max(held, key=held.get)
         revoker = next(r for r in reps if r != holder)
+        # The stream is read beside the revocation, so its close is timed as it comes.
+        closed = {}
+
+        def read_until_closed():
+            try:
+                while True:
+                    ws.recv(timeout=10)
+            except ConnectionClosed as e:
+                closed["code"] = e.rcvd.code if e.rcvd else None
+            except TimeoutError:
+                closed["code"] = "no close within 10 s"
+            closed["at"] = time.monotonic()
+
+        reader = threading.Thread(target=read_until_closed, daemon=True)
+        reader.start()
         t0 = time.monotonic()
         gone = stack.on(revoker, "DELETE", f"/v1/clients/{client_id}/tokens/{token['id']}")
+        answered = time.monotonic()
         checks.check(gone.status == 204, f"the token revoked through {revoker} (the stream is on {holder})", repr(gone))
+        # Every request looks the token up: each replica's first request after is refused.
         for r in reps:
             refused = stack.on(r, "GET", f"/v1/calibrations/{cid}", auth=False, headers=auth)
-            after = time.monotonic() - t0
-            checks.check(refused.status == 403 and after <= 2.0,
-                         f"{r} refuses it {after:.2f} s after the revocation was sent: 403", repr(refused))
-        code = None
-        try:
-            while time.monotonic() - t0 < 5:
-                ws.recv(timeout=5)
-        except ConnectionClosed as e:
-            code = e.rcvd.code if e.rcvd else None
-        closed = time.monotonic() - t0
+            checks.check(refused.status == 403,
+                         f"{r} refuses it on the first request after the revocation: 403", repr(refused))
+        reader.join(timeout=15)
         ws.close()
-        checks.check(code == 4001 and closed <= 2.0,
-                     f"its stream on {holder} closed with {code} {closed:.2f} s after the revocation was sent")
-        checks.figure("revoke", f"revocation through {revoker}: stream on {holder} closed after {closed:.2f} s")
+        # Timed from the revocation's answer (its commit came before), and bounded above
+        # by the time from sending it.
+        after = max(0.0, closed.get("at", float("inf")) - answered)
+        checks.check(closed.get("code") == 4001 and after <= 2.0,
+                     f"its stream on {holder} closed with {closed.get('code')} {after:.2f} s after the revocation "
+                     f"was answered ({closed.get('at', float('inf')) - t0:.2f} s after it was sent)")
+        checks.figure("revoke", f"revocation through {revoker}: refused by all three on their next request; "
+                                f"the stream on {holder} closed {after:.2f} s after the revocation was answered")
     finally:
         stack.on(a, "DELETE", f"/v1/clients/{client_id}")
         # Without a live stored token the replicas are open again (the other cases
