@@ -7,8 +7,13 @@
 //! request head and stalls is closed after `Config::header_read_timeout`, one whose head
 //! passes `defaults::HEADER_LIMIT` is answered 431. Bodies are bounded by the body guard
 //! (`crate::http::body`): deadline, minimum rate, bytes in flight.
+//!
+//! With TLS ([`Server::with_tls`]) each accepted connection's first byte and handshake
+//! happen in its own task, within the same header read timeout, so a slow or silent
+//! client never holds up accepting ([`crate::tls::TlsPort`]).
 use crate::config::Config;
 use crate::state::{AppState, ServeError};
+use crate::tls::TlsServer;
 use axum::Router;
 use axum::extract::{ConnectInfo, DefaultBodyLimit, Request};
 use axum::http::Method;
@@ -29,6 +34,7 @@ const RECORD_DRAIN: Duration = Duration::from_secs(2);
 /// The server, opened and ready to serve.
 pub struct Server {
     state: AppState,
+    tls: Option<TlsServer>,
 }
 
 impl Server {
@@ -36,7 +42,16 @@ impl Server {
     pub async fn open(config: Config) -> Result<Server, ServeError> {
         Ok(Server {
             state: AppState::open(config).await?,
+            tls: None,
         })
+    }
+
+    /// Serves HTTPS and `wss://` with `tls` instead of plain HTTP.
+    pub fn with_tls(self, tls: TlsServer) -> Server {
+        Server {
+            tls: Some(tls),
+            ..self
+        }
     }
 
     pub fn state(&self) -> &AppState {
@@ -49,7 +64,7 @@ impl Server {
         listener: TcpListener,
         shutdown: impl Future<Output = ()> + Send + 'static,
     ) {
-        run(self.state, listener, shutdown).await
+        serve_on(self.state, listener, self.tls, shutdown).await
     }
 }
 
@@ -131,6 +146,17 @@ pub async fn run(
     listener: TcpListener,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) {
+    serve_on(state, listener, None, shutdown).await
+}
+
+/// [`run`], over TLS when `tls` is given: then its certificate is reloaded on SIGHUP
+/// and when its files change ([`TlsServer::watch`]) for as long as this serves.
+pub async fn serve_on(
+    state: AppState,
+    listener: TcpListener,
+    tls: Option<TlsServer>,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) {
     let router = router(state.clone());
     let mut http = hyper::server::conn::http1::Builder::new();
     http.timer(TokioTimer::new())
@@ -139,6 +165,14 @@ pub async fn run(
         .keep_alive(true);
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let connections = tokio_util::task::TaskTracker::new();
+    let (tls, watcher) = match tls {
+        Some(tls) => {
+            let port = tls.port(state.config.header_read_timeout);
+            let watcher = tokio::spawn(tls.watch(state.metrics.clone()));
+            (Some(port), Some(watcher))
+        }
+        None => (None, None),
+    };
     tokio::pin!(shutdown);
     loop {
         let (stream, peer) = tokio::select! {
@@ -162,26 +196,37 @@ pub async fn run(
             },
         );
         let service = hyper_util::service::TowerToHyperService::new(service);
-        let conn = http
-            .serve_connection(TokioIo::new(stream), service)
-            .with_upgrades();
-        let mut stop = stop_rx.clone();
-        connections.spawn(async move {
-            tokio::pin!(conn);
-            tokio::select! {
-                result = conn.as_mut() => {
-                    if let Err(e) = result {
-                        tracing::debug!(%peer, error = %e, "connection ended with an error");
-                    }
-                }
-                () = async { let _ = stop.wait_for(|s| *s).await; } => {
-                    conn.as_mut().graceful_shutdown();
-                    let _ = conn.await;
-                }
+        let stop = stop_rx.clone();
+        match &tls {
+            None => {
+                let conn = http
+                    .serve_connection(TokioIo::new(stream), service)
+                    .with_upgrades();
+                connections.spawn(drive(conn, peer, stop));
             }
-        });
+            Some(port) => {
+                let (port, http) = (port.clone(), http.clone());
+                connections.spawn(async move {
+                    let mut stopped = stop.clone();
+                    // A handshake under way when the server stops is dropped.
+                    let stream = tokio::select! {
+                        s = port.accept(stream, peer) => s,
+                        _ = stopped.wait_for(|s| *s) => None,
+                    };
+                    if let Some(stream) = stream {
+                        let conn = http
+                            .serve_connection(TokioIo::new(stream), service)
+                            .with_upgrades();
+                        drive(conn, peer, stop).await;
+                    }
+                });
+            }
+        }
     }
     drop(listener);
+    if let Some(watcher) = watcher {
+        watcher.abort();
+    }
     tracing::info!("shutting down: closing live sessions");
     let sessions = &state.service.sessions;
     sessions.shutdown();
@@ -207,6 +252,33 @@ pub async fn run(
         tracing::warn!("the database did not close in time");
     }
     tracing::info!("stopped");
+}
+
+/// Serves one connection until it ends, or until `stop` turns true: then lets it finish
+/// the request in hand.
+async fn drive<I, S, B>(
+    conn: hyper::server::conn::http1::UpgradeableConnection<I, S>,
+    peer: SocketAddr,
+    mut stop: tokio::sync::watch::Receiver<bool>,
+) where
+    S: hyper::service::HttpService<hyper::body::Incoming, ResBody = B>,
+    S::Error: Into<Box<dyn std::error::Error + Send + Sync>>,
+    I: hyper::rt::Read + hyper::rt::Write + Unpin + Send + 'static,
+    B: hyper::body::Body + 'static,
+    B::Error: Into<Box<dyn std::error::Error + Send + Sync>>,
+{
+    tokio::pin!(conn);
+    tokio::select! {
+        result = conn.as_mut() => {
+            if let Err(e) = result {
+                tracing::debug!(%peer, error = %e, "connection ended with an error");
+            }
+        }
+        () = async { let _ = stop.wait_for(|s| *s).await; } => {
+            conn.as_mut().graceful_shutdown();
+            let _ = conn.await;
+        }
+    }
 }
 
 /// Resolves on SIGINT or SIGTERM. The handlers are installed when this is called (not
@@ -253,9 +325,11 @@ pub fn shutdown_signal() -> impl Future<Output = ()> + Send + 'static {
 }
 
 /// The line `handfit serve` prints once bound, which tools and tests read to learn the
-/// port it got for `--addr 127.0.0.1:0`.
-pub fn listening_line(addr: SocketAddr) -> String {
-    format!("handfit listening on http://{addr}")
+/// port it got for `--addr 127.0.0.1:0`: `handfit listening on http://ADDR`, or
+/// `https://ADDR` when it serves TLS.
+pub fn listening_line(addr: SocketAddr, https: bool) -> String {
+    let scheme = if https { "https" } else { "http" };
+    format!("handfit listening on {scheme}://{addr}")
 }
 
 #[cfg(test)]
@@ -346,6 +420,20 @@ mod tests {
         let (status, body) = get(&app, &format!("/v1/calibrations/{long}")).await;
         assert_eq!(status, 404);
         assert!(body.len() < 400 && body.contains('…'), "{body}");
+    }
+
+    /// Tools and tests read the port, and now the scheme, from this line.
+    #[test]
+    fn the_listening_line_names_the_scheme() {
+        let addr: SocketAddr = "127.0.0.1:8443".parse().unwrap();
+        assert_eq!(
+            listening_line(addr, false),
+            "handfit listening on http://127.0.0.1:8443"
+        );
+        assert_eq!(
+            listening_line(addr, true),
+            "handfit listening on https://127.0.0.1:8443"
+        );
     }
 
     /// The error responses `openapi.yaml` lists for each operation cover what every

@@ -1,5 +1,6 @@
 //! Server configuration: every default, written once ([`defaults`]), the validated
-//! [`Config`] shared read-only by the server, and browser origins in canonical form.
+//! [`Config`] shared read-only by the server, browser origins in canonical form, and the
+//! certificate files of HTTPS ([`TlsFiles`]).
 use std::net::{Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
 use std::time::Duration;
@@ -41,6 +42,45 @@ pub mod defaults {
     pub const SESSION_RETENTION: Duration = crate::store::Retention::DEFAULT.max_age;
     /// ... and at most this many (the newest).
     pub const SESSION_RETENTION_ROWS: u64 = crate::store::Retention::DEFAULT.max_rows;
+    /// How often a server with `--tls-cert` looks at the certificate and key files'
+    /// modification times, and loads them again when either changed (SIGHUP loads
+    /// them at once).
+    pub const TLS_RELOAD_POLL: Duration = Duration::from_secs(2);
+}
+
+/// The PEM files of `--tls-cert` and `--tls-key`: with them the server speaks HTTPS
+/// and `wss://` only (`crate::tls`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TlsFiles {
+    /// The certificate chain, the server's own certificate first.
+    pub cert: PathBuf,
+    /// Its private key (PKCS#8, PKCS#1 or SEC1).
+    pub key: PathBuf,
+}
+
+impl TlsFiles {
+    /// Both files or neither (an empty path counts as not given, as an environment
+    /// variable set to nothing does); one alone is refused, naming the other.
+    pub fn from_parts(
+        cert: Option<PathBuf>,
+        key: Option<PathBuf>,
+    ) -> Result<Option<TlsFiles>, ConfigError> {
+        let given = |p: Option<PathBuf>| p.filter(|p| !p.as_os_str().is_empty());
+        const CERT: &str = "--tls-cert (HANDFIT_TLS_CERT)";
+        const KEY: &str = "--tls-key (HANDFIT_TLS_KEY)";
+        match (given(cert), given(key)) {
+            (Some(cert), Some(key)) => Ok(Some(TlsFiles { cert, key })),
+            (None, None) => Ok(None),
+            (Some(_), None) => Err(ConfigError::TlsHalf {
+                given: CERT,
+                missing: KEY,
+            }),
+            (None, Some(_)) => Err(ConfigError::TlsHalf {
+                given: KEY,
+                missing: CERT,
+            }),
+        }
+    }
 }
 
 /// How log lines are written.
@@ -101,6 +141,8 @@ pub struct Config {
     /// Bytes of request bodies held at once by all requests together (503 past it).
     pub inflight_body_limit: usize,
     pub log_format: LogFormat,
+    /// HTTPS with this certificate and key; plain HTTP when `None`.
+    pub tls: Option<TlsFiles>,
 }
 
 /// A setting the server cannot honour.
@@ -136,6 +178,13 @@ pub enum ConfigError {
         "--inflight-body-limit must be at least --body-limit, or no body of the largest size could ever be read"
     )]
     InflightBelowBodyLimit,
+    #[error(
+        "{given} is set but {missing} is not: HTTPS needs both the certificate and its key (or neither, for plain HTTP)"
+    )]
+    TlsHalf {
+        given: &'static str,
+        missing: &'static str,
+    },
 }
 
 impl Config {
@@ -164,6 +213,7 @@ impl Config {
             body_min_rate: defaults::BODY_MIN_RATE,
             inflight_body_limit: defaults::INFLIGHT_BODY_LIMIT,
             log_format: LogFormat::Text,
+            tls: None,
         }
     }
 
@@ -350,6 +400,32 @@ mod tests {
         for bad in ["localhost", "localhost:99999", "example.com:80", "8080", ""] {
             assert_eq!(parse_addr(bad), Err(ConfigError::BadAddr), "{bad}");
         }
+    }
+
+    #[test]
+    fn tls_needs_both_files_or_neither() {
+        let p = |s: &str| Some(PathBuf::from(s));
+        assert_eq!(
+            TlsFiles::from_parts(p("c.pem"), p("k.pem")),
+            Ok(Some(TlsFiles {
+                cert: "c.pem".into(),
+                key: "k.pem".into()
+            }))
+        );
+        assert_eq!(TlsFiles::from_parts(None, None), Ok(None));
+        assert_eq!(TlsFiles::from_parts(p(""), p("")), Ok(None));
+        let only_cert = TlsFiles::from_parts(p("c.pem"), p("")).unwrap_err();
+        assert_eq!(
+            only_cert.to_string(),
+            "--tls-cert (HANDFIT_TLS_CERT) is set but --tls-key (HANDFIT_TLS_KEY) is not: HTTPS needs both the certificate and its key (or neither, for plain HTTP)"
+        );
+        let only_key = TlsFiles::from_parts(None, p("k.pem")).unwrap_err();
+        assert!(
+            only_key.to_string().starts_with(
+                "--tls-key (HANDFIT_TLS_KEY) is set but --tls-cert (HANDFIT_TLS_CERT) is not"
+            ),
+            "{only_key}"
+        );
     }
 
     #[test]

@@ -14,7 +14,8 @@
 //! - [`ws`]: the streaming protocol, the per-session state machine and the socket loop;
 //! - [`state`]: what every route and session shares, passed once;
 //! - [`app`]: the router assembled from both transports and the server builder
-//!   (listener + shutdown);
+//!   (listener + shutdown); [`tls`], its HTTPS and `wss://` (certificate, handshake,
+//!   reload);
 //! - [`cli`]: the commands of the `handfit` binary; [`client`], the tools' client side
 //!   (feature `tools`); [`bridge`], a real glove's serial port to a server (feature
 //!   `tools`);
@@ -47,4 +48,5 @@ pub mod service;
 pub mod sim;
 pub mod state;
 pub mod store;
+pub mod tls;
 pub mod ws;

@@ -1,6 +1,7 @@
 //! Prometheus metrics: sessions open, frames estimated, estimate latency, errors by code,
 //! the session recorder's work (records written, retried, dropped, waiting), the bytes
-//! of request bodies held, and the process's resident memory. The last three are read
+//! of request bodies held, reloads of the TLS certificate, and the process's resident
+//! memory. The last three are read
 //! at scrape time ([`Snapshot`]); memory so the load tool can work out memory per
 //! session.
 use crate::problem::ProblemCode;
@@ -40,6 +41,8 @@ pub struct Metrics {
     records_unwritten_at_stop: Counter,
     records_pending: Gauge,
     body_bytes_held: Gauge,
+    tls_reloads: Counter,
+    tls_reload_failures: Counter,
 }
 
 /// Values kept elsewhere (the session recorder, the body guard), read at scrape time.
@@ -79,6 +82,18 @@ impl Metrics {
         let records_unwritten_at_stop = Counter::default();
         let records_pending = Gauge::default();
         let body_bytes_held = Gauge::default();
+        let tls_reloads = Counter::default();
+        let tls_reload_failures = Counter::default();
+        registry.register(
+            "handfit_tls_reloads",
+            "TLS certificate reloads that took effect (SIGHUP or the files changed)",
+            tls_reloads.clone(),
+        );
+        registry.register(
+            "handfit_tls_reload_failures",
+            "TLS certificate reloads that failed, the certificate in use kept",
+            tls_reload_failures.clone(),
+        );
         registry.register(
             "handfit_session_records_written",
             "Session records written to the database",
@@ -153,7 +168,19 @@ impl Metrics {
             records_unwritten_at_stop,
             records_pending,
             body_bytes_held,
+            tls_reloads,
+            tls_reload_failures,
         }
+    }
+
+    /// The TLS certificate and key were loaded again and are in use.
+    pub fn tls_reloaded(&self) {
+        self.tls_reloads.inc();
+    }
+
+    /// A reload of the TLS certificate failed; the previous one is in use.
+    pub fn tls_reload_failed(&self) {
+        self.tls_reload_failures.inc();
     }
 
     pub fn session_opened(&self) {

@@ -475,7 +475,9 @@ impl Bridge {
             }
             None => None,
         };
-        let http = reqwest::Client::builder()
+        let http = config
+            .server
+            .http_client()
             .timeout(REQUEST_TIMEOUT)
             .build()
             .map_err(|e| ClientError::Other(format!("cannot make an HTTP client: {e}")))?;

@@ -20,12 +20,17 @@ pub struct BridgeArgs {
     /// The glove's serial port: /dev/ttyUSB0, /dev/ttyACM0, /dev/rfcomm0, or the udev
     /// rule's /dev/handfit-glove.
     pub port: PathBuf,
-    /// The server, `ws://HOST:PORT` or `http://HOST:PORT`.
+    /// The server, `ws://HOST:PORT` or `http://HOST:PORT` (`wss://` or `https://` for
+    /// one with TLS).
     #[arg(long, default_value = "ws://127.0.0.1:8080")]
     pub url: String,
     /// A client token (needed when the server sets HANDFIT_CLIENT_TOKENS).
     #[arg(long, env = "HANDFIT_CLIENT_TOKEN")]
     pub token: Option<String>,
+    /// For an https:// or wss:// server: a PEM file of CA certificates (or the
+    /// server's self-signed certificate) to trust besides the built-in Mozilla roots.
+    #[arg(long, env = "HANDFIT_CA_FILE", value_name = "FILE")]
+    pub ca_file: Option<PathBuf>,
     /// The port's speed; 8 data bits, no parity, 1 stop bit.
     #[arg(long, default_value_t = 115_200)]
     pub baud: u32,
@@ -137,7 +142,7 @@ impl Layout {
 
 /// The library's configuration from the flags.
 pub fn config(args: BridgeArgs) -> Result<BridgeConfig, CliError> {
-    let server = Endpoint::parse(&args.url, args.token)?;
+    let server = Endpoint::parse(&args.url, args.token)?.with_ca_file(args.ca_file.as_deref())?;
     let mode = match (args.mode, args.base_person) {
         (Some(Mode::Fixed), Some(id)) => Some(CalibrationMode::Fixed(id)),
         (Some(Mode::Fixed), None) => return Err("--mode fixed needs --base-person ID".into()),

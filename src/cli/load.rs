@@ -23,7 +23,8 @@ use tokio_tungstenite::tungstenite::Message;
 
 #[derive(Debug, clap::Args)]
 pub struct LoadArgs {
-    /// The server, `http://HOST:PORT` or `ws://HOST:PORT`.
+    /// The server, `http://HOST:PORT` or `ws://HOST:PORT` (`https://` or `wss://` for
+    /// one with TLS).
     #[arg(long, default_value = "http://127.0.0.1:8080")]
     pub url: String,
     /// Stream to this calibration; without it one is created from a simulated fist
@@ -59,6 +60,10 @@ pub struct LoadArgs {
     /// A client token (needed when the server sets HANDFIT_CLIENT_TOKENS).
     #[arg(long, env = "HANDFIT_CLIENT_TOKEN")]
     pub token: Option<String>,
+    /// For an https:// or wss:// server: a PEM file of CA certificates (or the
+    /// server's self-signed certificate) to trust besides the built-in Mozilla roots.
+    #[arg(long, env = "HANDFIT_CA_FILE", value_name = "FILE")]
+    pub ca_file: Option<std::path::PathBuf>,
     /// How the simulated user is calibrated when a calibration is created.
     #[arg(long, value_enum, default_value_t, conflicts_with = "calibration")]
     pub mode: client::SimulatedMode,
@@ -117,8 +122,10 @@ pub async fn run(args: LoadArgs) -> Result<(), CliError> {
     if args.sessions == 0 || !(args.rate > 0.0 && args.rate.is_finite()) || args.seconds <= 0.0 {
         return Err("--sessions, --rate and --seconds must be positive".into());
     }
-    let endpoint = Endpoint::parse(&args.url, args.token.clone())?;
-    let http = reqwest::Client::builder()
+    let endpoint =
+        Endpoint::parse(&args.url, args.token.clone())?.with_ca_file(args.ca_file.as_deref())?;
+    let http = endpoint
+        .http_client()
         .timeout(Duration::from_secs(30))
         .build()?;
     let person = SimPerson::new(args.hand_size, 1);

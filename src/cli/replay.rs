@@ -20,7 +20,8 @@ use tokio_tungstenite::tungstenite::Message;
 
 #[derive(Debug, clap::Args)]
 pub struct ReplayArgs {
-    /// The server, `ws://HOST:PORT` or `http://HOST:PORT`.
+    /// The server, `ws://HOST:PORT` or `http://HOST:PORT` (`wss://` or `https://` for
+    /// one with TLS).
     #[arg(long, default_value = "ws://127.0.0.1:8080")]
     pub url: String,
     /// The calibration to stream to (not with `--simulate`, which makes its own).
@@ -68,6 +69,10 @@ pub struct ReplayArgs {
     /// A client token (needed when the server sets HANDFIT_CLIENT_TOKENS).
     #[arg(long, env = "HANDFIT_CLIENT_TOKEN")]
     pub token: Option<String>,
+    /// For an https:// or wss:// server: a PEM file of CA certificates (or the
+    /// server's self-signed certificate) to trust besides the built-in Mozilla roots.
+    #[arg(long, env = "HANDFIT_CA_FILE", value_name = "FILE")]
+    pub ca_file: Option<PathBuf>,
     /// With `--simulate`: keep the calibration made for the simulated user; by default
     /// it is deleted at the end.
     #[arg(long)]
@@ -104,12 +109,14 @@ struct Segment {
 }
 
 pub async fn run(args: ReplayArgs) -> Result<(), CliError> {
-    let endpoint = Endpoint::parse(&args.url, args.token.clone())?;
+    let endpoint =
+        Endpoint::parse(&args.url, args.token.clone())?.with_ca_file(args.ca_file.as_deref())?;
     if args.simulate {
         let (calibration, segments) = simulated(&endpoint, &args).await?;
         let result = replay(&endpoint, &calibration, &segments, &args).await;
         if !args.keep_calibration {
-            let http = reqwest::Client::builder()
+            let http = endpoint
+                .http_client()
                 .timeout(Duration::from_secs(30))
                 .build()?;
             match endpoint.delete_calibration(&http, &calibration).await {
@@ -524,7 +531,8 @@ async fn simulated(
     endpoint: &Endpoint,
     args: &ReplayArgs,
 ) -> Result<(String, Vec<Segment>), CliError> {
-    let http = reqwest::Client::builder()
+    let http = endpoint
+        .http_client()
         .timeout(Duration::from_secs(30))
         .build()?;
     let person = SimPerson::new(args.hand_size, args.seed);

@@ -1,7 +1,7 @@
 //! `handfit serve`: flags and environment (flags win, then environment, then defaults),
 //! logging, binding, and the start and stop of the server.
 use super::CliError;
-use crate::config::{Config, ConfigError, DefaultProfiles, LogFormat, Origin, defaults};
+use crate::config::{Config, ConfigError, DefaultProfiles, LogFormat, Origin, TlsFiles, defaults};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
@@ -77,6 +77,13 @@ pub struct ServeArgs {
     /// Log line format (logs go to standard error).
     #[arg(long, env = "HANDFIT_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
+    /// Serve HTTPS and wss:// with this PEM certificate chain (the server's certificate
+    /// first); needs --tls-key. Reloaded on SIGHUP and when the file changes.
+    #[arg(long, env = "HANDFIT_TLS_CERT", value_name = "FILE")]
+    pub tls_cert: Option<PathBuf>,
+    /// The PEM private key of --tls-cert (PKCS#8, PKCS#1 or SEC1).
+    #[arg(long, env = "HANDFIT_TLS_KEY", value_name = "FILE")]
+    pub tls_key: Option<PathBuf>,
 }
 
 /// Why `handfit serve` could not start.
@@ -92,6 +99,8 @@ pub enum StartError {
     },
     #[error(transparent)]
     Serve(#[from] crate::state::ServeError),
+    #[error(transparent)]
+    Tls(#[from] crate::tls::TlsError),
     #[error("cannot write to standard output")]
     Stdout(#[source] std::io::Error),
 }
@@ -150,6 +159,7 @@ impl ServeArgs {
         config.body_min_rate = self.body_min_rate;
         config.inflight_body_limit = self.inflight_body_limit;
         config.log_format = self.log_format;
+        config.tls = TlsFiles::from_parts(self.tls_cert, self.tls_key)?;
         config.check()?;
         Ok((config, generated))
     }
@@ -169,6 +179,13 @@ async fn start(args: ServeArgs) -> Result<(), StartError> {
             "no admin token was configured, so one was generated for this run; it is shown only here (set --admin-token or HANDFIT_ADMIN_TOKEN to choose one)"
         );
     }
+    // Before anything else is opened, so that a bad file stops the start at once; and
+    // SIGHUP reloads rather than ends the process from here on.
+    let tls = config
+        .tls
+        .clone()
+        .map(crate::tls::TlsServer::load)
+        .transpose()?;
     let addr = config.addr;
     let listener = tokio::net::TcpListener::bind(addr)
         .await
@@ -176,14 +193,23 @@ async fn start(args: ServeArgs) -> Result<(), StartError> {
     let addr = listener
         .local_addr()
         .map_err(|source| StartError::Listen { addr, source })?;
-    let server = crate::app::Server::open(config).await?;
+    let mut server = crate::app::Server::open(config).await?;
+    let https = tls.is_some();
+    if let Some(tls) = tls {
+        tracing::info!(
+            cert = %tls.files().cert.display(),
+            key = %tls.files().key.display(),
+            "serving HTTPS and wss:// only; plain HTTP on this port is answered 400"
+        );
+        server = server.with_tls(tls);
+    }
     {
         use std::io::Write;
         let mut out = std::io::stdout().lock();
-        writeln!(out, "{}", crate::app::listening_line(addr)).map_err(StartError::Stdout)?;
+        writeln!(out, "{}", crate::app::listening_line(addr, https)).map_err(StartError::Stdout)?;
         out.flush().map_err(StartError::Stdout)?;
     }
-    tracing::info!(%addr, "listening");
+    tracing::info!(%addr, https, "listening");
     server.serve(listener, shutdown).await;
     Ok(())
 }

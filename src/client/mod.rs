@@ -1,13 +1,17 @@
-//! The client side of the tools (`handfit replay`, `handfit load`), apart from the
-//! server: URLs, connecting a stream, and the few REST calls the tools make (create
-//! and delete a calibration, read metrics), and reopening a stream that dropped
-//! ([`reconnect`]). Built with the `tools` feature.
+//! The client side of the tools (`handfit replay`, `handfit load`, `handfit bridge`),
+//! apart from the server: URLs, TLS for `https://` and `wss://` servers ([`tls_config`]),
+//! connecting a stream, and the few REST calls the tools make (create and delete a
+//! calibration, read metrics), and reopening a stream that dropped ([`reconnect`]).
+//! Built with the `tools` feature.
 pub mod reconnect;
 
 use crate::estimation::Sensors;
 use crate::store::CalibrationMode;
 use serde::Deserialize;
+use std::path::Path;
+use std::sync::Arc;
 use tokio::net::TcpStream;
+use tokio_rustls::rustls;
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 use tokio_tungstenite::tungstenite::protocol::WebSocketConfig;
 use tokio_tungstenite::{MaybeTlsStream, WebSocketStream};
@@ -17,8 +21,18 @@ pub type ClientStream = WebSocketStream<MaybeTlsStream<TcpStream>>;
 /// Errors of the client tools, with what was being done.
 #[derive(Debug, thiserror::Error)]
 pub enum ClientError {
-    #[error("bad URL {0:?}: give http://HOST:PORT or ws://HOST:PORT")]
+    #[error(
+        "bad URL {0:?}: give http://HOST:PORT or ws://HOST:PORT (https:// or wss:// for a server with TLS)"
+    )]
     BadUrl(String),
+    #[error(transparent)]
+    CaFile(#[from] crate::tls::TlsError),
+    #[error("a certificate of the CA file {path} cannot be trusted")]
+    BadCa {
+        path: String,
+        #[source]
+        source: rustls::Error,
+    },
     #[error("cannot open the stream {url}")]
     Connect {
         url: String,
@@ -50,16 +64,52 @@ pub enum ClientError {
     Other(String),
 }
 
-/// The server's base as `http://HOST:PORT` and `ws://HOST:PORT`, from either form.
+/// The TLS setup of the tools' connections (REST and streams alike): rustls with
+/// *ring* ([`crate::tls::provider`]), ALPN `http/1.1` (the server's only protocol, and
+/// the one a WebSocket upgrade needs behind a proxy that also speaks HTTP/2).
+///
+/// Trusted are Mozilla's root certificates, compiled in (webpki-roots), and with
+/// `ca_file` the certificates of that PEM file too (a private CA, or a self-signed
+/// server certificate). Compiled-in roots rather than the system's: the tools behave
+/// the same on every machine and in a bare container, and read no system files; a
+/// server whose certificate comes from a CA of one's own is reached with `--ca-file`.
+pub fn tls_config(ca_file: Option<&Path>) -> Result<Arc<rustls::ClientConfig>, ClientError> {
+    let mut roots = rustls::RootCertStore {
+        roots: webpki_roots::TLS_SERVER_ROOTS.to_vec(),
+    };
+    if let Some(path) = ca_file {
+        for cert in crate::tls::load_certificates(path)? {
+            roots.add(cert).map_err(|source| ClientError::BadCa {
+                path: path.display().to_string(),
+                source,
+            })?;
+        }
+    }
+    let mut config = rustls::ClientConfig::builder_with_provider(crate::tls::provider())
+        .with_safe_default_protocol_versions()
+        .map_err(|e| ClientError::Other(format!("cannot set up TLS: {e}")))?
+        .with_root_certificates(roots)
+        .with_no_client_auth();
+    config.alpn_protocols = vec![b"http/1.1".to_vec()];
+    Ok(Arc::new(config))
+}
+
+/// The server's base as `http://HOST:PORT` and `ws://HOST:PORT` (or `https://` and
+/// `wss://`), from either form, and the TLS setup its connections use.
 #[derive(Debug, Clone)]
 pub struct Endpoint {
     pub http: String,
     pub ws: String,
     /// A client token, sent as `Authorization: Bearer` on every request.
     pub token: Option<String>,
+    /// For `https://` and `wss://`; the compiled-in roots unless
+    /// [`Endpoint::with_ca_file`] adds others.
+    pub tls: Arc<rustls::ClientConfig>,
 }
 
 impl Endpoint {
+    /// `http://`, `ws://`, `https://` or `wss://` and `HOST:PORT`; `https` goes with
+    /// `wss`, `http` with `ws`.
     pub fn parse(url: &str, token: Option<String>) -> Result<Endpoint, ClientError> {
         let url = url.trim_end_matches('/');
         let (http, ws) = if let Some(rest) = url.strip_prefix("http://") {
@@ -73,10 +123,37 @@ impl Endpoint {
         } else {
             return Err(ClientError::BadUrl(url.to_string()));
         };
-        if http.len() <= "https://".len() {
+        let host = http.split_once("://").map_or("", |(_, host)| host);
+        if host.is_empty() {
             return Err(ClientError::BadUrl(url.to_string()));
         }
-        Ok(Endpoint { http, ws, token })
+        Ok(Endpoint {
+            http,
+            ws,
+            token,
+            tls: tls_config(None)?,
+        })
+    }
+
+    /// Trusts the certificates of the PEM file `ca_file` too (`--ca-file`).
+    pub fn with_ca_file(self, ca_file: Option<&Path>) -> Result<Endpoint, ClientError> {
+        match ca_file {
+            None => Ok(self),
+            Some(path) => Ok(Endpoint {
+                tls: tls_config(Some(path))?,
+                ..self
+            }),
+        }
+    }
+
+    /// True for an `https://` (and `wss://`) server.
+    pub fn is_tls(&self) -> bool {
+        self.http.starts_with("https://")
+    }
+
+    /// An HTTP client for this server: its TLS setup; the caller adds timeouts.
+    pub fn http_client(&self) -> reqwest::ClientBuilder {
+        reqwest::Client::builder().use_preconfigured_tls(rustls::ClientConfig::clone(&self.tls))
     }
 
     pub fn stream_url(&self, calibration: &str) -> String {
@@ -104,19 +181,21 @@ impl Endpoint {
         let config = WebSocketConfig::default()
             .read_buffer_size(16 * 1024)
             .write_buffer_size(0);
-        let (ws, _) = tokio_tungstenite::connect_async_with_config(req, Some(config), true)
-            .await
-            .map_err(|e| match e {
-                tokio_tungstenite::tungstenite::Error::Http(resp) => {
-                    let status = resp.status().as_u16();
-                    ClientError::Refused {
-                        url: url.clone(),
-                        status,
-                        problem: problem_text(status, resp.body().as_deref().unwrap_or(&[])),
+        let tls = tokio_tungstenite::Connector::Rustls(self.tls.clone());
+        let (ws, _) =
+            tokio_tungstenite::connect_async_tls_with_config(req, Some(config), true, Some(tls))
+                .await
+                .map_err(|e| match e {
+                    tokio_tungstenite::tungstenite::Error::Http(resp) => {
+                        let status = resp.status().as_u16();
+                        ClientError::Refused {
+                            url: url.clone(),
+                            status,
+                            problem: problem_text(status, resp.body().as_deref().unwrap_or(&[])),
+                        }
                     }
-                }
-                e => connect_err(e),
-            })?;
+                    e => connect_err(e),
+                })?;
         Ok(ws)
     }
 
@@ -328,10 +407,85 @@ mod tests {
             e.stream_url("abc"),
             "ws://127.0.0.1:8080/v1/calibrations/abc/stream"
         );
+        assert!(!e.is_tls());
         let e = Endpoint::parse("http://h:1", None).unwrap();
         assert_eq!(e.ws, "ws://h:1");
         assert!(Endpoint::parse("127.0.0.1:8080", None).is_err());
         assert!(Endpoint::parse("http://", None).is_err());
+        assert!(Endpoint::parse("https://", None).is_err());
+        assert!(Endpoint::parse("wss:///", None).is_err());
+        assert!(Endpoint::parse("ftp://h:1", None).is_err());
+    }
+
+    /// https goes with wss, whichever is given, and never with plain ws.
+    #[test]
+    fn https_servers_stream_over_wss() {
+        let e = Endpoint::parse("https://gloves.example:8443/", None).unwrap();
+        assert_eq!(e.http, "https://gloves.example:8443");
+        assert_eq!(e.ws, "wss://gloves.example:8443");
+        assert_eq!(
+            e.stream_url("abc"),
+            "wss://gloves.example:8443/v1/calibrations/abc/stream"
+        );
+        assert!(e.is_tls());
+        let e = Endpoint::parse("wss://gloves.example", None).unwrap();
+        assert_eq!(e.http, "https://gloves.example");
+        assert!(e.is_tls());
+        assert_eq!(e.tls.alpn_protocols, vec![b"http/1.1".to_vec()]);
+    }
+
+    /// A handshake with a server whose certificate only the CA file vouches for: it
+    /// fails on the compiled-in roots and succeeds with `--ca-file`.
+    #[tokio::test]
+    async fn a_ca_file_is_trusted_besides_the_compiled_in_roots() {
+        let dir = tempfile::tempdir().unwrap();
+        let server = rcgen::generate_simple_self_signed(vec!["gloves.example".into()]).unwrap();
+        let ca_file = dir.path().join("ca.pem");
+        std::fs::write(&ca_file, server.cert.pem()).unwrap();
+        let server_config = rustls::ServerConfig::builder_with_provider(crate::tls::provider())
+            .with_safe_default_protocol_versions()
+            .unwrap()
+            .with_no_client_auth()
+            .with_single_cert(
+                vec![server.cert.der().clone()],
+                rustls::pki_types::PrivateKeyDer::try_from(server.signing_key.serialize_der())
+                    .unwrap(),
+            )
+            .unwrap();
+        let acceptor = tokio_rustls::TlsAcceptor::from(Arc::new(server_config));
+        let handshake = |client: Arc<rustls::ClientConfig>| {
+            let acceptor = acceptor.clone();
+            async move {
+                let (a, b) = tokio::io::duplex(64 * 1024);
+                let name = rustls::pki_types::ServerName::try_from("gloves.example").unwrap();
+                let connector = tokio_rustls::TlsConnector::from(client);
+                let (client, _server) =
+                    tokio::join!(connector.connect(name, a), acceptor.accept(b));
+                client.map(drop)
+            }
+        };
+        let plain = Endpoint::parse("https://gloves.example", None).unwrap();
+        let refused = handshake(plain.tls.clone()).await.unwrap_err();
+        assert!(
+            refused.to_string().contains("UnknownIssuer"),
+            "not trusted by the compiled-in roots: {refused}"
+        );
+        let with = plain.clone().with_ca_file(Some(&ca_file)).unwrap();
+        handshake(with.tls.clone())
+            .await
+            .expect("trusted with the CA file");
+
+        let missing = dir.path().join("nothing.pem");
+        let e = plain.clone().with_ca_file(Some(&missing)).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("cannot read the TLS certificate file")
+                && e.to_string().contains("nothing.pem"),
+            "{e}"
+        );
+        std::fs::write(&missing, "no PEM here").unwrap();
+        let e = plain.with_ca_file(Some(&missing)).unwrap_err();
+        assert!(e.to_string().contains("holds no certificate"), "{e}");
     }
 
     #[test]

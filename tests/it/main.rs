@@ -27,4 +27,5 @@ mod shared_db;
 mod sim;
 mod startup;
 mod store;
+mod tls;
 mod ws;

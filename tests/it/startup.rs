@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 /// Standard error of `handfit serve` with these flags, run in `dir`, which must fail
 /// to start. One that starts all the same is stopped (and the test failed) after a
 /// minute rather than left serving.
-fn refused_start(dir: &std::path::Path, args: &[&str]) -> String {
+pub(crate) fn refused_start(dir: &std::path::Path, args: &[&str]) -> String {
     let mut child = Command::new(env!("CARGO_BIN_EXE_handfit"))
         .args(["serve", "--admin-token", "t", "--no-default-profiles"])
         .args(args)

@@ -2,8 +2,9 @@
 //! temporary database, or, when `HANDFIT_TEST_URL` is set, talks to a server started
 //! elsewhere (then `HANDFIT_TEST_ADMIN_TOKEN` gives its admin token).
 //!
-//! The binary prints `handfit listening on http://ADDR` on standard output once bound;
-//! that line is how the harness learns the port it got for `--addr 127.0.0.1:0`.
+//! The binary prints `handfit listening on http://ADDR` (`https://ADDR` with TLS) on
+//! standard output once bound; that line is how the harness learns the port it got for
+//! `--addr 127.0.0.1:0`.
 //!
 //! # Against a server started elsewhere
 //!
@@ -176,6 +177,8 @@ impl TestServer {
             .env_remove("HANDFIT_ADMIN_TOKEN")
             .env_remove("HANDFIT_CLIENT_TOKENS")
             .env_remove("HANDFIT_ALLOWED_ORIGINS")
+            .env_remove("HANDFIT_TLS_CERT")
+            .env_remove("HANDFIT_TLS_KEY")
             .env("RUST_LOG", "warn")
             // Not the repository: the server must not depend on the folder it runs in.
             .current_dir(std::env::temp_dir())
@@ -208,6 +211,14 @@ impl TestServer {
         self.child = Some(child);
     }
 
+    /// The process id of a server of our own.
+    pub fn pid(&self) -> u32 {
+        self.child
+            .as_ref()
+            .expect("a running server of our own")
+            .id()
+    }
+
     /// Kills the server with SIGKILL (no chance to flush anything).
     pub fn kill(&mut self) {
         if let Some(mut child) = self.child.take() {
@@ -235,7 +246,11 @@ impl TestServer {
     /// Starts the server again on the same port and database, with a fresh HTTP
     /// client: the old one's pooled keep-alive connections died with the old process.
     pub fn restart(&mut self) {
-        let addr = self.url.trim_start_matches("http://").to_string();
+        let addr = self
+            .url
+            .split_once("://")
+            .map_or("", |(_, a)| a)
+            .to_string();
         self.kill();
         self.spawn(&addr);
         self.client = client();
