@@ -2,6 +2,7 @@
 
     pip install websockets
     python3 stream.py http://127.0.0.1:8080 CALIBRATION_ID frames.json [--rate 75]
+    python3 stream.py https://gloves.example:8443 CALIBRATION_ID frames.json --cafile ca.pem
 
 frames.json is a recording (`{"motions": {name: [trial, ...]}}`, each frame `{"s",
 "angles"}`, as in profiles/*.recording.json) or a plain list of 5-value frames. The
@@ -15,12 +16,15 @@ What it shows:
 - seq numbers are the client's own: here, the frame's index in the file;
 - a dropped connection is followed by a new session on the same calibration, going on
   from the first frame not yet answered;
-- pings are answered by the websockets library itself.
+- pings are answered by the websockets library itself;
+- an https:// server is streamed to over wss://, trusting the system's CAs, or with
+  --cafile the CA (or self-signed certificate) of a PEM file.
 """
 
 import argparse
 import asyncio
 import json
+import ssl
 import sys
 import time
 
@@ -45,10 +49,12 @@ def stream_url(base, calibration_id):
     return f"{scheme}{base[base.index(':'):].rstrip('/')}/v1/calibrations/{calibration_id}/stream"
 
 
-async def session(url, headers, frames, answers, start, rate, in_flight):
+async def session(url, headers, frames, answers, start, rate, in_flight, tls=None):
     """One WebSocket session from frame `start` on; returns when every frame is answered
-    (close code 1000) or raises ConnectionClosed when the connection ends early."""
-    async with websockets.connect(url, additional_headers=headers, max_size=2**20) as ws:
+    (close code 1000) or raises ConnectionClosed when the connection ends early. `tls`
+    is the SSL context of a wss:// URL (None: the library's default, the system's CAs)."""
+    options = {"ssl": tls} if tls is not None else {}
+    async with websockets.connect(url, additional_headers=headers, max_size=2**20, **options) as ws:
         answered = asyncio.Semaphore(in_flight)
 
         async def send():
@@ -80,7 +86,7 @@ async def session(url, headers, frames, answers, start, rate, in_flight):
 
 async def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("url", help="the server, http://HOST:PORT")
+    p.add_argument("url", help="the server, http://HOST:PORT (https://HOST:PORT with TLS)")
     p.add_argument("calibration", help="calibration id")
     p.add_argument("frames", help="a recording or a JSON list of 5-value frames")
     p.add_argument("--token", help="a client token, sent in the Authorization header")
@@ -88,7 +94,11 @@ async def main():
     p.add_argument("--in-flight", type=int, default=64, help="unanswered frames allowed (default 64)")
     p.add_argument("--limit", type=int, help="stream only the first N frames")
     p.add_argument("--answers", help="write every answer, one JSON line per frame, to this file")
+    p.add_argument("--cafile", help="for an https:// server: trust the CA certificates of this PEM file")
     args = p.parse_args()
+    if args.cafile and not args.url.startswith("https://"):
+        p.error("--cafile is for an https:// server")
+    tls = ssl.create_default_context(cafile=args.cafile) if args.cafile else None
 
     frames = load_frames(args.frames)[: args.limit]
     headers = {"Authorization": f"Bearer {args.token}"} if args.token else {}
@@ -98,7 +108,7 @@ async def main():
     while len(answers) < len(frames):
         start = next(i for i in range(len(frames)) if i not in answers)
         try:
-            await session(url, headers, frames, answers, start, args.rate, args.in_flight)
+            await session(url, headers, frames, answers, start, args.rate, args.in_flight, tls)
         except InvalidStatus as e:  # refused before the upgrade: problem+json says why
             body = e.response.body.decode(errors="replace")
             if e.response.status_code != 503 or reconnects >= 5:

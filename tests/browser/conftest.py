@@ -89,7 +89,7 @@ def _wait_listening(proc, timeout=20):
             if proc.poll() is not None:
                 raise RuntimeError(f"handfit exited with {proc.returncode}")
             continue
-        m = re.search(r"handfit listening on (http://\S+)", line)
+        m = re.search(r"handfit listening on (https?://\S+)", line)
         if m:
             return m.group(1)
     raise RuntimeError("handfit did not say it was listening")
