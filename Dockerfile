@@ -60,7 +60,10 @@ ENV HANDFIT_ADDR=0.0.0.0:8080 \
 EXPOSE 8080
 # handfit ends live streams with close code 1001 and records them on SIGTERM, then exits.
 STOPSIGNAL SIGTERM
-# Ready means the database answers; the port follows HANDFIT_ADDR.
+# Ready means the database answers; the port follows HANDFIT_ADDR. A server with
+# --tls-cert answers plain HTTP 400, so HTTPS is asked next (--insecure: its own
+# loopback port, whose certificate names the public host).
 HEALTHCHECK --interval=10s --timeout=3s --start-period=10s --retries=3 \
-  CMD curl -fsS -o /dev/null "http://127.0.0.1:${HANDFIT_ADDR##*:}/readyz" || exit 1
+  CMD curl -fsS -o /dev/null "http://127.0.0.1:${HANDFIT_ADDR##*:}/readyz" || \
+    curl -fsSk -o /dev/null "https://127.0.0.1:${HANDFIT_ADDR##*:}/readyz" || exit 1
 ENTRYPOINT ["handfit", "serve"]
