@@ -485,7 +485,7 @@ paths:
     get:
       tags: [operations]
       summary: Prometheus metrics (OpenMetrics text).
-      description: handfit_sessions_open, handfit_sessions_total, handfit_frames_estimated_total, handfit_estimate_latency_seconds (histogram), handfit_errors_total{code}, handfit_session_records_written_total, handfit_session_records_retried_total, handfit_session_records_dropped_total, handfit_session_records_unwritten_at_stop_total, handfit_session_records_pending, handfit_request_body_bytes_held, handfit_tls_reloads_total, handfit_tls_reload_failures_total, process_resident_memory_bytes.
+      description: handfit_sessions_open, handfit_sessions_total, handfit_frames_estimated_total, handfit_estimate_latency_seconds (histogram), handfit_errors_total{code}, handfit_session_records_written_total, handfit_session_records_retried_total, handfit_session_records_dropped_total, handfit_session_records_unwritten_at_stop_total, handfit_session_records_pending, handfit_request_body_bytes_held, handfit_tls_reloads_total{trigger}, handfit_tls_reload_failures_total{trigger}, process_resident_memory_bytes.
       responses:
         '200': { description: Metrics., content: { application/openmetrics-text: { schema: { type: string } } } }
         '400': { $ref: '#/components/responses/InvalidInput' }

@@ -27,6 +27,38 @@ impl prometheus_client::encoding::EncodeLabelValue for ProblemCode {
     }
 }
 
+/// What made the server load its TLS certificate again.
+#[derive(Clone, Copy, Debug, Hash, PartialEq, Eq)]
+pub enum ReloadTrigger {
+    /// SIGHUP.
+    Signal,
+    /// The certificate or key file changed.
+    FileChange,
+}
+
+impl ReloadTrigger {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ReloadTrigger::Signal => "sighup",
+            ReloadTrigger::FileChange => "files",
+        }
+    }
+}
+
+impl prometheus_client::encoding::EncodeLabelValue for ReloadTrigger {
+    fn encode(
+        &self,
+        encoder: &mut prometheus_client::encoding::LabelValueEncoder<'_>,
+    ) -> Result<(), std::fmt::Error> {
+        std::fmt::Write::write_str(encoder, self.as_str())
+    }
+}
+
+#[derive(Clone, Debug, Hash, PartialEq, Eq, EncodeLabelSet)]
+struct ReloadLabels {
+    trigger: ReloadTrigger,
+}
+
 pub struct Metrics {
     registry: Registry,
     sessions_open: Gauge,
@@ -41,8 +73,8 @@ pub struct Metrics {
     records_unwritten_at_stop: Counter,
     records_pending: Gauge,
     body_bytes_held: Gauge,
-    tls_reloads: Counter,
-    tls_reload_failures: Counter,
+    tls_reloads: Family<ReloadLabels, Counter>,
+    tls_reload_failures: Family<ReloadLabels, Counter>,
 }
 
 /// Values kept elsewhere (the session recorder, the body guard), read at scrape time.
@@ -82,16 +114,21 @@ impl Metrics {
         let records_unwritten_at_stop = Counter::default();
         let records_pending = Gauge::default();
         let body_bytes_held = Gauge::default();
-        let tls_reloads = Counter::default();
-        let tls_reload_failures = Counter::default();
+        let tls_reloads = Family::<ReloadLabels, Counter>::default();
+        let tls_reload_failures = Family::<ReloadLabels, Counter>::default();
+        // Both triggers shown from the start, at 0.
+        for trigger in [ReloadTrigger::Signal, ReloadTrigger::FileChange] {
+            let _ = tls_reloads.get_or_create(&ReloadLabels { trigger });
+            let _ = tls_reload_failures.get_or_create(&ReloadLabels { trigger });
+        }
         registry.register(
             "handfit_tls_reloads",
-            "TLS certificate reloads that took effect (SIGHUP or the files changed)",
+            "TLS certificate reloads that took effect, by trigger (sighup, files)",
             tls_reloads.clone(),
         );
         registry.register(
             "handfit_tls_reload_failures",
-            "TLS certificate reloads that failed, the certificate in use kept",
+            "TLS certificate reloads that failed, the certificate in use kept, by trigger",
             tls_reload_failures.clone(),
         );
         registry.register(
@@ -174,13 +211,17 @@ impl Metrics {
     }
 
     /// The TLS certificate and key were loaded again and are in use.
-    pub fn tls_reloaded(&self) {
-        self.tls_reloads.inc();
+    pub fn tls_reloaded(&self, trigger: ReloadTrigger) {
+        self.tls_reloads
+            .get_or_create(&ReloadLabels { trigger })
+            .inc();
     }
 
     /// A reload of the TLS certificate failed; the previous one is in use.
-    pub fn tls_reload_failed(&self) {
-        self.tls_reload_failures.inc();
+    pub fn tls_reload_failed(&self, trigger: ReloadTrigger) {
+        self.tls_reload_failures
+            .get_or_create(&ReloadLabels { trigger })
+            .inc();
     }
 
     pub fn session_opened(&self) {
@@ -269,6 +310,23 @@ mod tests {
             "handfit_session_records_unwritten_at_stop_total 0",
             "handfit_session_records_pending 3",
             "handfit_request_body_bytes_held 4096",
+        ] {
+            assert!(text.lines().any(|l| l == line), "{line} in\n{text}");
+        }
+        for line in [
+            "handfit_tls_reloads_total{trigger=\"sighup\"} 0",
+            "handfit_tls_reloads_total{trigger=\"files\"} 0",
+            "handfit_tls_reload_failures_total{trigger=\"files\"} 0",
+        ] {
+            assert!(text.lines().any(|l| l == line), "{line} in\n{text}");
+        }
+        m.tls_reloaded(ReloadTrigger::Signal);
+        m.tls_reload_failed(ReloadTrigger::FileChange);
+        let text = m.encode(&now);
+        for line in [
+            "handfit_tls_reloads_total{trigger=\"sighup\"} 1",
+            "handfit_tls_reloads_total{trigger=\"files\"} 0",
+            "handfit_tls_reload_failures_total{trigger=\"files\"} 1",
         ] {
             assert!(text.lines().any(|l| l == line), "{line} in\n{text}");
         }

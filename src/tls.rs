@@ -13,7 +13,7 @@
 //! the server speaks HTTP/1.1 (a client that offers only `h2` is refused in the
 //! handshake; one that offers no ALPN is served).
 use crate::config::{TlsFiles, defaults};
-use crate::metrics::Metrics;
+use crate::metrics::{Metrics, ReloadTrigger};
 use hyper_util::rt::{TokioIo, TokioTimer};
 use rustls::pki_types::pem::PemObject;
 use rustls::pki_types::{CertificateDer, PrivateKeyDer};
@@ -269,7 +269,7 @@ impl TlsServer {
 
     /// Reloads the pair on SIGHUP, and when the modification time or length of either
     /// file changes (looked at every [`defaults::TLS_RELOAD_POLL`]); logs and counts
-    /// each reload in `metrics`. Runs until dropped.
+    /// each reload in `metrics`, by what triggered it. Runs until dropped.
     pub async fn watch(mut self, metrics: Arc<Metrics>) {
         let stamps = |files: &TlsFiles| (stamp(&files.cert), stamp(&files.key));
         let mut seen = stamps(&self.files);
@@ -277,25 +277,29 @@ impl TlsServer {
         let mut poll = tokio::time::interval_at(Instant::now() + period, period);
         poll.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         loop {
-            let reason = tokio::select! {
-                () = self.hangup() => "SIGHUP",
+            let trigger = tokio::select! {
+                () = self.hangup() => ReloadTrigger::Signal,
                 _ = poll.tick() => {
                     if stamps(&self.files) == seen {
                         continue;
                     }
-                    "the files changed"
+                    ReloadTrigger::FileChange
                 }
+            };
+            let reason = match trigger {
+                ReloadTrigger::Signal => "SIGHUP",
+                ReloadTrigger::FileChange => "the files changed",
             };
             // Taken before reading: a change made while reading is seen next time.
             seen = stamps(&self.files);
             let (cert, key) = (self.files.cert.display(), self.files.key.display());
             match self.reload() {
                 Ok(()) => {
-                    metrics.tls_reloaded();
+                    metrics.tls_reloaded(trigger);
                     tracing::info!(%cert, %key, reason, "TLS certificate reloaded: new connections get it, open ones keep theirs");
                 }
                 Err(e) => {
-                    metrics.tls_reload_failed();
+                    metrics.tls_reload_failed(trigger);
                     tracing::warn!(
                         %cert, %key, reason,
                         error = %crate::error_chain::chain(&e),
