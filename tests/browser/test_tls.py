@@ -5,7 +5,7 @@ docs/clients/stream.py, given --cafile), and plain HTTP on the TLS port answered
 The certificates are made here, at test time, with the `cryptography` package: a CA of
 the test's own and a server certificate for 127.0.0.1 signed by it. (rcgen, which the
 Rust tests use, is a Rust library: using it from here would take a program built for
-the purpose, and the server binary is to have no such helper; `cryptography` installs
+the purpose, and the server binary is to carry no such extra command; `cryptography` installs
 from a wheel with the other requirements.) curl, websockets and cryptography are
 required: a machine without them fails here, it does not skip.
 """
