@@ -29,4 +29,5 @@ mod shared_db;
 mod sim;
 mod startup;
 mod store;
+mod tls;
 mod ws;
