@@ -32,8 +32,10 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use include_dir::{Dir, include_dir};
 
-/// The panel's files. Flat: one folder, so `/admin/{file}` names each. Cargo rebuilds
-/// when one of them changes, but not when a file is added: touch this file then.
+/// The panel's files (the shell `app.js`, one module a page, such as `clients.js` and
+/// `audit.js`, and the shared `api.js` and `ui.js`). Flat: one folder, so
+/// `/admin/{file}` names each. Cargo rebuilds when one of them changes, but not when a
+/// file is added: touch this file then.
 static ASSETS: Dir<'_> = include_dir!("$CARGO_MANIFEST_DIR/src/admin/assets");
 /// The contract, served as it is in the repository.
 pub const OPENAPI_YAML: &str = include_str!("../../openapi.yaml");
@@ -424,7 +426,30 @@ mod tests {
                 );
             }
         }
-        assert!(js >= 8, "{js} modules");
+        assert!(js >= 13, "{js} modules");
+        // Every module a module imports (`from './x.js'`) is embedded, so a page added to
+        // the shell but not to the folder fails here, not in a browser.
+        for file in ASSETS.files() {
+            let name = file.path().to_str().unwrap();
+            if !name.ends_with(".js") {
+                continue;
+            }
+            let text = std::str::from_utf8(file.contents()).unwrap();
+            for import in text.split("from './").skip(1) {
+                let target = import.split('\'').next().unwrap();
+                assert!(
+                    ASSETS.get_file(target).is_some(),
+                    "{name} imports {target}, which is not embedded"
+                );
+            }
+        }
+        let shell = std::str::from_utf8(ASSETS.get_file("app.js").unwrap().contents()).unwrap();
+        for page in ["clients.js", "audit.js", "calibrations.js", "sessions.js"] {
+            assert!(
+                shell.contains(&format!("from './{page}'")),
+                "app.js lacks {page}"
+            );
+        }
         let (status, _, body) = get(&app, "/admin/nope.js", None).await;
         assert_eq!(status, 404);
         assert!(String::from_utf8_lossy(&body).contains("not_found"));

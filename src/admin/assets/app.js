@@ -10,6 +10,8 @@ import * as covariance from './covariance.js';
 import * as calibrations from './calibrations.js';
 import * as sessions from './sessions.js';
 import * as live from './live.js';
+import * as clients from './clients.js';
+import * as audit from './audit.js';
 
 const PAGES = {
   'base-persons': basePersons,
@@ -18,6 +20,8 @@ const PAGES = {
   calibrations,
   sessions,
   live,
+  clients,
+  audit,
 };
 const HOME = 'base-persons';
 
