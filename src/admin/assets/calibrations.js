@@ -1,5 +1,6 @@
-// Calibrations: the list (filtered by user), one opened (mode, hand size, base persons
-// and weights, extrapolation, normalization), creating one from a fist, deleting.
+// Calibrations: the list (filtered by user) with each one's owner, one opened (mode,
+// hand size, base persons and weights, extrapolation, normalization), creating one from
+// a fist, deleting one, and erasing a user (every calibration and session record).
 
 import { api, path } from './api.js';
 import {
@@ -48,6 +49,16 @@ export function mount(root, openId) {
   const detail = h('section', { class: 'card', hidden: true, id: 'calibration-detail', 'aria-live': 'polite' });
   let names = new Map();
   let basePersons = [];
+  // Principal id → name, for the owners.
+  let owners = new Map();
+  // The rows listed, by id: one calibration's own answer does not say its owner.
+  let listed = new Map();
+
+  /** A calibration's owner as shown: the principal's name, else its id; a dash for none. */
+  function ownerLabel(c) {
+    if (!c.owner) return '—';
+    return owners.get(c.owner) ?? c.owner;
+  }
 
   const table = sortableTable({
     caption: 'Calibrations, newest first',
@@ -57,6 +68,7 @@ export function mount(root, openId) {
     rowProps: (c) => ({ dataset: { id: c.id, user: c.user } }),
     columns: [
       { key: 'user', label: 'User', value: (c) => c.user },
+      { key: 'owner', label: 'Owner', value: ownerLabel, cell: (c) => (c.owner ? h('span', { title: c.owner }, ownerLabel(c)) : h('span', { class: 'muted', title: 'made without a client token' }, '—')) },
       { key: 'mode', label: 'Mode', value: (c) => modeLabel(c.mode, names) },
       { key: 'hand', label: 'Hand size (cm)', numeric: true, value: (c) => c.hand_size_cm, cell: (c) => num(c.hand_size_cm, 2) },
       { key: 'extrapolated', label: 'Extrapolated', value: (c) => (c.extrapolated ? 'yes' : 'no') },
@@ -92,12 +104,15 @@ export function mount(root, openId) {
     try {
       const user = filter.elements.user.value.trim();
       const query = user ? `?user=${encodeURIComponent(user)}&limit=1000` : '?limit=1000';
-      const [{ calibrations }, { base_persons: bps }] = await Promise.all([
+      const [{ calibrations }, { base_persons: bps }, { clients }] = await Promise.all([
         api('GET', `/v1/calibrations${query}`),
         api('GET', '/v1/base-persons'),
+        api('GET', '/v1/clients'),
       ]);
       basePersons = bps;
+      owners = new Map(clients.map((p) => [p.id, p.deleted_at ? `${p.name} (deleted)` : p.name]));
       names = new Map(bps.map((p) => [p.id, p.name]));
+      listed = new Map(calibrations.map((c) => [c.id, c]));
       table.setRows(calibrations);
       fillFixedChoices();
       const n = calibrations.length;
@@ -110,6 +125,7 @@ export function mount(root, openId) {
   async function open(id) {
     try {
       const c = await api('GET', path`/v1/calibrations/${id}`);
+      c.owner ??= listed.get(c.id)?.owner;
       const norm = c.normalization?.coefficients;
       fill(
         detail,
@@ -137,6 +153,8 @@ export function mount(root, openId) {
           h('dd', {}, Object.keys(c.model.motions).map(motionLabel).join(', ')),
           h('dt', {}, 'Frames'),
           h('dd', {}, norm ? 'raw (0 to 4095), normalized by the server with s = N1 · raw + N2 (eq 2.6)' : 'normalized (MCP-equivalent degrees)'),
+          h('dt', {}, 'Owner'),
+          h('dd', {}, c.owner ? `${ownerLabel(c)} (${c.owner})` : 'none: made without a client token'),
           h('dt', {}, 'Created'),
           h('dd', {}, when(c.created_at)),
           h('dt', {}, 'Id'),
@@ -155,8 +173,14 @@ export function mount(root, openId) {
               ),
             )
           : null,
-        h('p', {}, h('a', { class: 'button', href: `#/live/${encodeURIComponent(c.id)}` }, 'Watch it live')),
+        h(
+          'p',
+          { class: 'actions' },
+          h('a', { class: 'button', href: `#/live/${encodeURIComponent(c.id)}` }, 'Watch it live'),
+          h('button', { type: 'button', class: 'danger', onclick: () => erase(c.user) }, `Erase the user ${c.user}…`),
+        ),
       );
+      detail.dataset.id = c.id;
       detail.hidden = false;
       detail.scrollIntoView({ block: 'nearest' });
     } catch (err) {
@@ -178,6 +202,58 @@ export function mount(root, openId) {
       await load();
     } catch (err) {
       say(listMsg, 'error', `Could not delete it: ${errorWords(err)}`);
+    }
+  }
+
+  // Erasing a user: every calibration of that user name and their session records.
+  const eraseMsg = messageArea();
+  const eraseForm = h(
+    'form',
+    { class: 'card', 'aria-labelledby': 'cal-erase-title' },
+    h('h2', { id: 'cal-erase-title' }, 'Erase a user'),
+    h(
+      'p',
+      {},
+      'Every calibration of the user, whoever made it, and the records of their sessions are erased in one step; live streams on them are closed. This cannot be undone.',
+    ),
+    h('div', { class: 'row' }, field('User', { name: 'user', required: true, autocomplete: 'off', spellcheck: 'false' }), h('button', { type: 'submit', class: 'danger' }, 'Erase user…')),
+    eraseMsg,
+  );
+  eraseForm.addEventListener('submit', (e) => {
+    e.preventDefault();
+    const user = eraseForm.elements.user.value.trim();
+    if (user) erase(user);
+  });
+
+  async function erase(user) {
+    let count;
+    try {
+      const { calibrations } = await api('GET', `/v1/calibrations?user=${encodeURIComponent(user)}&limit=1000`);
+      count = calibrations.length;
+    } catch (err) {
+      say(eraseMsg, 'error', `Could not look the user up: ${errorWords(err)}`);
+      return;
+    }
+    const ok = await confirmDialog(
+      `Erase the user ${user}?`,
+      `Every calibration of “${user}” (${count} now) and the records of their sessions will be erased, and live streams on them closed. This cannot be undone.`,
+      'Erase',
+    );
+    if (!ok) return;
+    try {
+      const erased = await api('DELETE', path`/v1/users/${user}`);
+      const n = erased.calibrations.length;
+      say(
+        eraseMsg,
+        'ok',
+        `Erased “${erased.user}”: ${n} calibration${n === 1 ? '' : 's'} and ${erased.sessions} session record${erased.sessions === 1 ? '' : 's'}.`,
+      );
+      if (erased.calibrations.includes(detail.dataset.id)) detail.hidden = true;
+      eraseForm.elements.user.value = '';
+      eraseForm.scrollIntoView({ block: 'nearest' });
+      await load();
+    } catch (err) {
+      say(eraseMsg, 'error', `Could not erase the user: ${errorWords(err)}`);
     }
   }
 
@@ -299,7 +375,7 @@ export function mount(root, openId) {
     }
   });
 
-  root.append(h('h1', {}, title), filter, listMsg, h('div', { class: 'scroll' }, table.el), detail, form);
+  root.append(h('h1', {}, title), filter, listMsg, h('div', { class: 'scroll' }, table.el), detail, form, eraseForm);
   sync();
   load().then(() => openId && open(openId));
   return () => {};

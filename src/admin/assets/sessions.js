@@ -1,5 +1,5 @@
-// Streaming sessions: the live ones and the recently finished, refreshed every few
-// seconds while the page is shown.
+// Streaming sessions: the live ones and the recently finished, with the client that
+// opened each, refreshed every few seconds while the page is shown.
 
 import { api } from './api.js';
 import { errorWords, fill, h, messageArea, say, sortableTable, when } from './ui.js';
@@ -26,6 +26,11 @@ function calLink(id) {
 
 export function mount(root) {
   const msg = messageArea();
+  // Principal id → name, read once after the first answer (so that a refused token is
+  // refused once): the sessions refresh, the clients rarely change.
+  let names;
+  const clientOf = (s) => (s.client ? (names?.get(s.client) ?? s.client) : '—');
+  const clientColumn = { key: 'client', label: 'Client', value: clientOf };
   const updated = h('p', { class: 'muted', 'aria-live': 'off' });
   const live = sortableTable({
     caption: 'Live sessions',
@@ -35,6 +40,7 @@ export function mount(root) {
     columns: [
       { key: 'id', label: 'Session', value: (s) => s.id, cell: (s) => h('code', {}, s.id.slice(0, 8)) },
       { key: 'cal', label: 'Calibration', value: (s) => s.calibration_id, cell: (s) => calLink(s.calibration_id) },
+      clientColumn,
       { key: 'started', label: 'Started', value: (s) => s.started_at, cell: (s) => when(s.started_at) },
       { key: 'frames', label: 'Frames', numeric: true, value: (s) => s.frames },
       { key: 'errors', label: 'Errors', numeric: true, value: (s) => s.errors },
@@ -48,6 +54,7 @@ export function mount(root) {
     columns: [
       { key: 'id', label: 'Session', value: (s) => s.id, cell: (s) => h('code', {}, s.id.slice(0, 8)) },
       { key: 'cal', label: 'Calibration', value: (s) => s.calibration_id, cell: (s) => calLink(s.calibration_id) },
+      clientColumn,
       { key: 'started', label: 'Started', value: (s) => s.started_at, cell: (s) => when(s.started_at) },
       { key: 'ended', label: 'Ended', value: (s) => s.ended_at, cell: (s) => when(s.ended_at) },
       { key: 'frames', label: 'Frames', numeric: true, value: (s) => s.frames },
@@ -74,6 +81,13 @@ export function mount(root) {
     try {
       const s = await api('GET', '/v1/sessions?limit=50');
       if (stopped) return;
+      if (!names) {
+        names = await api('GET', '/v1/clients').then(
+          ({ clients }) => new Map(clients.map((c) => [c.id, c.name])),
+          () => new Map(), // without names the ids are shown
+        );
+        if (stopped) return;
+      }
       live.setRows(s.live);
       recent.setRows(s.recent);
       fill(updated, `${s.live.length} live · updated ${when(new Date().toISOString())} · every ${REFRESH_MS / 1000} s`);
