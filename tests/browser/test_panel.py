@@ -1,11 +1,13 @@
 """The admin panel in a real browser: signing in, base persons, calibrations, the
-hand-size chart, the covariance test, the live view and sessions. The tests run in file
+hand-size chart, the covariance test, the live view, sessions, clients and their
+tokens, and the audit log. The tests run in file
 order and build on each other (one browser, one server), as a person would use the
 panel; each one checks what the page shows against the REST API."""
 
 import json
 import re
 import time
+import uuid
 from pathlib import Path
 
 from selenium.webdriver.common.by import By
@@ -183,7 +185,7 @@ def test_a_wrong_token_is_refused_in_words(server, driver, console):
     field = wait(driver, lambda d: d.find_elements(By.NAME, "token"), what="the sign-in form")[0]
     field.send_keys("not-the-admin-token\n")
     msg = wait(driver, lambda d: [m for m in d.find_elements(By.CSS_SELECTOR, ".signin .msg-error") if m.text], what="the refusal")[0]
-    assert "Wrong admin token" in msg.text and "the token is not the admin token" in msg.text, msg.text
+    assert "Wrong admin token" in msg.text and "the token is not an admin token" in msg.text, msg.text
     assert "again" not in msg.text, msg.text
     assert not css(driver, "#nav").is_displayed(), "no page is reachable without a good token"
     assert driver.execute_script("return sessionStorage.getItem('handfit.admin-token')") is None
@@ -683,6 +685,10 @@ def test_sessions_page_shows_live_sessions_as_they_come_and_go(server, driver, c
         mine = next(s for s in live if s["calibration_id"] == cal["id"])
         row = wait(driver, lambda d: [r for r in d.find_elements(By.CSS_SELECTOR, "table.data")[0].find_elements(By.CSS_SELECTOR, "tbody tr") if mine["id"][:8] in r.text], timeout=8, what="the live session")[0]
         assert " 7 " in f" {row.text} ", row.text
+        # The client that opened it, by name.
+        opener = next(c["name"] for c in server.ok("GET", "/v1/clients")["clients"] if c["id"] == mine["client"])
+        headers = [th.text.strip(" ▲▼") for th in driver.find_elements(By.CSS_SELECTOR, "table.data")[0].find_elements(By.CSS_SELECTOR, "thead th")]
+        assert row.find_elements(By.TAG_NAME, "td")[headers.index("Client")].text == opener, row.text
         page_shot(driver, "sessions")
     wait(driver, lambda d: not [r for r in d.find_elements(By.CSS_SELECTOR, "table.data")[0].find_elements(By.CSS_SELECTOR, "tbody tr") if mine["id"][:8] in r.text], timeout=8, what="the session to end")
 
@@ -760,3 +766,223 @@ def test_a_token_refused_later_sends_back_to_sign_in(server, driver, console):
     assert driver.execute_script("return sessionStorage.getItem('handfit.admin-token')") is None
     driver.find_element(By.NAME, "token").send_keys(server.token + "\n")
     wait(driver, lambda d: d.find_elements(By.CSS_SELECTOR, "main h1") and d.find_element(By.CSS_SELECTOR, "main h1").text == "Sessions", what="the page asked for")
+
+
+def no_trace_of(driver, secret):
+    """True when the text is nowhere in the page: its markup, its fields' values, its
+    storage or its URL."""
+    return not driver.execute_script(
+        """
+        const s = arguments[0];
+        const stored = (st) => [...Array(st.length).keys()].some((i) => String(st.getItem(st.key(i))).includes(s));
+        return document.documentElement.outerHTML.includes(s)
+          || [...document.querySelectorAll('input, textarea')].some((e) => e.value.includes(s))
+          || stored(sessionStorage) || stored(localStorage) || location.href.includes(s);
+        """,
+        secret,
+    )
+
+
+def delete_clients(server, ids):
+    """Deletes the stored clients of these ids that are not deleted yet (a failed test
+    leaves no live token behind, which would end the open mode of later tests)."""
+    for c in server.ok("GET", "/v1/clients")["clients"]:
+        if c["id"] in ids and not c.get("deleted_at"):
+            server.ok("DELETE", f"/v1/clients/{c['id']}")
+
+
+def client_row(driver, client_id):
+    return wait(driver, lambda d: d.find_elements(By.CSS_SELECTOR, f'tr[data-id="{client_id}"]'), what="the client's row")[0]
+
+
+def drawn_token(driver):
+    """The token shown in the box, once the box shows one."""
+    box = wait(driver, lambda d: [b for b in d.find_elements(By.ID, "token-box") if b.is_displayed() and b.find_elements(By.ID, "token-text")], what="the token box")[0]
+    return box, box.find_element(By.ID, "token-text").get_attribute("value")
+
+
+def test_clients_a_token_is_shown_once_works_and_is_refused_once_revoked(server, driver, console):
+    name = f"browser-client-{uuid.uuid4().hex[:8]}"
+    created = []
+    try:
+        go(driver, server, "clients")
+        # The configured admin is listed, marked, and offers no change.
+        admin = client_row(driver, "config:admin")
+        assert admin.get_attribute("data-configured") == "yes" and "configured" in admin.text and "not editable" in admin.text, admin.text
+        assert not admin.find_elements(By.TAG_NAME, "button")
+
+        form = css(driver, 'form[aria-labelledby="client-new-title"]')
+        assert Select(form.find_element(By.NAME, "scope")).first_selected_option.get_attribute("value") == "client"
+        form.find_element(By.NAME, "name").send_keys(name)
+        form.find_element(By.XPATH, ".//button[text()='Create client']").click()
+        box, first = drawn_token(driver)
+        stored = [c for c in server.ok("GET", "/v1/clients")["clients"] if c["name"] == name]
+        assert len(stored) == 1 and stored[0]["scope"] == "client" and len(stored[0]["tokens"]) == 1, stored
+        client = stored[0]
+        created.append(client["id"])
+        first_id = client["tokens"][0]["id"]
+        assert re.fullmatch(r"hf_[0-9a-f]{64}", first), first
+        assert "will not be shown again" in box.text and first_id in box.text, box.text
+        # Shown in the box's field only: not in the markup, the storage or the URL.
+        assert driver.execute_script("return document.documentElement.outerHTML.includes(arguments[0])", first) is False
+        assert driver.execute_script("return localStorage.length") == 0
+        assert driver.execute_script("return sessionStorage.getItem('handfit.admin-token')") == server.token
+        assert first not in driver.current_url
+        row = client_row(driver, client["id"])
+        assert row.find_elements(By.CSS_SELECTOR, f'li[data-token="{first_id}"][data-revoked="no"]')
+
+        # The copy button puts it on the clipboard.
+        origin = re.match(r"https?://[^/]+", server.url).group(0)
+        driver.execute_cdp_cmd("Browser.grantPermissions", {"origin": origin, "permissions": ["clipboardReadWrite", "clipboardSanitizedWrite"]})
+        driver.find_element(By.ID, "token-copy").click()
+        wait(driver, lambda d: "Copied" in text_of(d, "#token-box .msg"), what="the copy")
+        pasted = driver.execute_async_script("const done = arguments[0]; navigator.clipboard.readText().then(done, (e) => done(`failed: ${e}`))")
+        assert pasted == first, pasted
+        driver.execute_script("navigator.clipboard.writeText('')")
+
+        # The token works on the API...
+        status, _, _ = server.call("GET", "/v1/calibrations", token=first)
+        assert status == 200
+        # ...and once the box is dismissed it is gone from the page.
+        driver.find_element(By.ID, "token-dismiss").click()
+        assert not css(driver, "#token-box").is_displayed()
+        assert no_trace_of(driver, first)
+
+        # Another token (rotation): shown once too, and gone when the view changes.
+        client_row(driver, client["id"]).find_element(By.XPATH, ".//button[text()='New token']").click()
+        _, second = drawn_token(driver)
+        assert second != first
+        wait(driver, lambda d: len(client_row(d, client["id"]).find_elements(By.CSS_SELECTOR, 'li[data-revoked="no"]')) == 2, what="both tokens listed")
+        go(driver, server, "sessions")
+        assert no_trace_of(driver, second)
+        driver.back()
+        wait(driver, lambda d: d.find_element(By.CSS_SELECTOR, "main h1").text == "Clients", what="the clients page")
+        client_row(driver, client["id"])
+        assert not css(driver, "#token-box").is_displayed() and no_trace_of(driver, second)
+        status, _, _ = server.call("GET", "/v1/calibrations", token=second)
+        assert status == 200
+
+        # Revoking the first, after confirming: refused from then on, the second works.
+        li = client_row(driver, client["id"]).find_element(By.CSS_SELECTOR, f'li[data-token="{first_id}"]')
+        li.find_element(By.XPATH, ".//button[text()='Revoke']").click()
+        confirm_dialog(driver, "Cancel")
+        assert server.call("GET", "/v1/calibrations", token=first)[0] == 200, "cancel keeps it"
+        li.find_element(By.XPATH, ".//button[text()='Revoke']").click()
+        confirm_dialog(driver, "Revoke")
+        wait(driver, lambda d: client_row(d, client["id"]).find_elements(By.CSS_SELECTOR, f'li[data-token="{first_id}"][data-revoked="yes"]'), what="the token marked revoked")
+        status, problem, _ = server.call("GET", "/v1/calibrations", token=first)
+        assert status == 403, problem
+        assert server.call("GET", "/v1/calibrations", token=second)[0] == 200
+        revoked = next(t for t in server.ok("GET", f"/v1/clients/{client['id']}")["tokens"] if t["id"] == first_id)
+        assert "revoked_at" in revoked
+        page_shot(driver, "clients")
+
+        # The audit log lists the creation and the revocation, newest first.
+        go(driver, server, "audit")
+        wait(driver, lambda d: d.find_elements(By.CSS_SELECTOR, "tbody tr[data-seq]"), what="the entries")
+        seqs = [int(r.get_attribute("data-seq")) for r in driver.find_elements(By.CSS_SELECTOR, "tbody tr[data-seq]")]
+        assert seqs == sorted(seqs, reverse=True), seqs
+        made = css(driver, f'tr[data-action="client.create"][data-object="{client["id"]}"]')
+        assert "ok" in made.text and "admin" in made.text and name in made.text, made.text
+        gone = css(driver, f'tr[data-action="token.revoke"][data-object="{first_id}"]')
+        assert "ok" in gone.text, gone.text
+        page_shot(driver, "audit")
+        # Filtered by action, only that action.
+        flt = css(driver, 'form[role="search"]')
+        flt.find_element(By.NAME, "action").send_keys("token.revoke")
+        flt.find_element(By.XPATH, ".//button[text()='Filter']").click()
+        wait(driver, lambda d: {r.get_attribute("data-action") for r in d.find_elements(By.CSS_SELECTOR, "tbody tr[data-seq]")} == {"token.revoke"}, what="the filter")
+        assert css(driver, f'tr[data-object="{first_id}"]')
+
+        # Deleting the client, after confirming: its other token is refused too.
+        go(driver, server, "clients")
+        client_row(driver, client["id"]).find_element(By.XPATH, ".//button[text()='Delete']").click()
+        confirm_dialog(driver, "Cancel")
+        assert server.call("GET", "/v1/calibrations", token=second)[0] == 200, "cancel keeps it"
+        client_row(driver, client["id"]).find_element(By.XPATH, ".//button[text()='Delete']").click()
+        confirm_dialog(driver, "Delete")
+        wait(driver, lambda d: "deleted" in client_row(d, client["id"]).text and not client_row(d, client["id"]).find_elements(By.TAG_NAME, "button"), what="the client marked deleted")
+        assert "deleted_at" in server.ok("GET", f"/v1/clients/{client['id']}")
+        assert server.call("GET", "/v1/calibrations", token=second)[0] == 403
+    finally:
+        delete_clients(server, created)
+
+
+def test_audit_pages_older_and_newer_by_before(server, driver, console):
+    made = server.ok("POST", "/v1/clients", {"name": f"browser-paging-{uuid.uuid4().hex[:8]}"})
+    try:
+        # More token.create entries than a page holds (50).
+        for _ in range(55):
+            server.ok("POST", f"/v1/clients/{made['client']['id']}/tokens")
+        go(driver, server, "audit")
+        flt = wait(driver, lambda d: d.find_elements(By.CSS_SELECTOR, 'form[role="search"]'), what="the filter")[0]
+        flt.find_element(By.NAME, "action").send_keys("token.create")
+        flt.find_element(By.XPATH, ".//button[text()='Filter']").click()
+
+        def shown():
+            rows = driver.find_elements(By.CSS_SELECTOR, "tbody tr[data-seq]")
+            return [int(r.get_attribute("data-seq")) for r in rows] if {r.get_attribute("data-action") for r in rows} == {"token.create"} else []
+
+        first = wait(driver, lambda d: len(shown()) == 50 and shown(), what="a full first page")
+        assert first == [e["seq"] for e in server.ok("GET", "/v1/audit?action=token.create&limit=50")["entries"]]
+        older = driver.find_element(By.ID, "audit-older")
+        older.click()
+        page2 = wait(driver, lambda d: (s := shown()) and s[0] < first[-1] and s, what="the older page")
+        assert page2 == [e["seq"] for e in server.ok("GET", f"/v1/audit?action=token.create&limit=50&before={first[-1]}")["entries"]]
+        assert "Page 2" in text_of(driver, "#audit-range")
+        driver.find_element(By.ID, "audit-newer").click()
+        wait(driver, lambda d: shown() == first, what="the first page again")
+        assert not driver.find_element(By.ID, "audit-newer").is_enabled()
+        assert_labelled(driver)
+    finally:
+        delete_clients(server, [made["client"]["id"]])
+
+
+def test_calibrations_show_their_owner_and_a_user_is_erased_after_confirming(server, driver, console):
+    made = server.ok("POST", "/v1/clients", {"name": f"browser-owner-{uuid.uuid4().hex[:8]}"})
+    client, tok = made["client"], made["token"]["token"]
+    user = f"browser-erase-{uuid.uuid4().hex[:8]}"
+    try:
+        fist = {"user": user, "fist": recording("user-19.1.recording.json")["fist"]}
+        for _ in range(2):
+            status, body, _ = server.call("POST", "/v1/calibrations", fist, token=tok)
+            assert status == 201, body
+        server.ok("POST", "/v1/calibrations", fist)
+        stored = server.ok("GET", f"/v1/calibrations?user={user}")["calibrations"]
+        names = {c["id"]: c["name"] for c in server.ok("GET", "/v1/clients")["clients"]}
+        assert sorted(c["owner"] for c in stored).count(client["id"]) == 2, stored
+
+        go(driver, server, "calibrations")
+        driver.refresh()
+        flt = wait(driver, lambda d: d.find_elements(By.CSS_SELECTOR, "form.filter"), what="the filter")[0]
+        flt.find_element(By.NAME, "user").send_keys(user)
+        flt.find_element(By.XPATH, ".//button[text()='Filter']").click()
+        wait(driver, lambda d: len(d.find_elements(By.CSS_SELECTOR, "tbody tr[data-id]")) == 3, what="the user's calibrations")
+        headers = [th.text.strip(" ▲▼") for th in driver.find_elements(By.CSS_SELECTOR, "table.data thead th")]
+        for c in stored:
+            cell = css(driver, f'tr[data-id="{c["id"]}"]').find_elements(By.TAG_NAME, "td")[headers.index("Owner")].text
+            assert cell == names[c["owner"]], (cell, c["owner"])
+
+        # The opened one says its owner too.
+        mine = next(c["id"] for c in stored if c["owner"] == client["id"])
+        css(driver, f'tr[data-id="{mine}"]').find_element(By.XPATH, ".//button[text()='Open']").click()
+        owner = "//section[@id='calibration-detail']//dt[text()='Owner']/following-sibling::dd[1]"
+        wait(driver, lambda d: d.find_elements(By.XPATH, owner) and d.find_element(By.XPATH, owner).text == f"{client['name']} ({client['id']})", what="the owner in the detail")
+
+        form = css(driver, 'form[aria-labelledby="cal-erase-title"]')
+        form.find_element(By.NAME, "user").send_keys(user)
+        form.find_element(By.XPATH, ".//button[text()='Erase user…']").click()
+        dialog = wait(driver, lambda d: d.find_elements(By.CSS_SELECTOR, "dialog[open]"), what="the dialog")[0]
+        assert "(3 now)" in dialog.text, dialog.text
+        confirm_dialog(driver, "Cancel")
+        assert len(server.ok("GET", f"/v1/calibrations?user={user}")["calibrations"]) == 3, "cancel keeps them"
+        form.find_element(By.XPATH, ".//button[text()='Erase user…']").click()
+        confirm_dialog(driver, "Erase")
+        msg = msg_of(driver, "cal-erase-title")
+        wait(driver, lambda d: "Erased" in msg.text, what="the erasure")
+        assert f"Erased “{user}”: 3 calibrations and 0 session records." == msg.text, msg.text
+        assert server.ok("GET", f"/v1/calibrations?user={user}")["calibrations"] == []
+        wait(driver, lambda d: not d.find_elements(By.CSS_SELECTOR, "tbody tr[data-id]"), what="the rows to go")
+        assert not css(driver, "#calibration-detail").is_displayed(), "the erased calibration's detail is closed"
+    finally:
+        delete_clients(server, [client["id"]])
