@@ -479,6 +479,7 @@ components:
       type: object
       required: [id, user, mode, hand_size_cm, base_persons, extrapolated, model, created_at]
       properties:
+        owner: { type: string, description: 'The id of the principal that made it (a stored client''s id or `config:<name>`); absent for calibrations made in the open mode.' }
         id: { type: string }
         user: { type: string }
         mode: { $ref: '#/components/schemas/Mode' }

@@ -133,6 +133,9 @@ struct CalibrationOut<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     normalization: Option<&'a Normalization>,
     created_at: &'a str,
+    /// The principal that made it; absent for calibrations of the open mode.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    owner: Option<&'a str>,
 }
 
 fn out(row: &CalibrationRow) -> JsonResponse {
@@ -151,6 +154,7 @@ fn fields(row: &CalibrationRow) -> CalibrationOut<'_> {
         model: &row.model,
         normalization: row.normalization.as_ref(),
         created_at: &row.created_at,
+        owner: row.owner.as_deref(),
     }
 }
 
