@@ -5,7 +5,9 @@
 //! server. In each: writes that cannot succeed answer `503 unavailable` problem+json
 //! with `Retry-After` within the store's deadline, `/readyz` follows, nothing
 //! acknowledged is lost, session records are written once the database takes writes,
-//! and the server recovers without a restart of its own.
+//! and the server recovers without a restart of its own. After the SIGKILL cycles the
+//! audit log, read whole, has exactly one `ok` entry for each committed creation and
+//! delete and none for anything that did not commit, writes the kill cut off included.
 //!
 //! The tests take turns (timings are asserted), and each is bounded in time.
 
@@ -13,6 +15,7 @@ use crate::common::pg;
 use crate::common::{TestServer, expect_problem, formula_fist, formula_profile};
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{Value, json};
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -397,13 +400,16 @@ async fn a_database_file_removed_under_the_server_refuses_writes_until_it_is_bac
     .await;
 }
 
-/// What writers had acknowledged (created, then deleted), and the deletes sent whose
-/// answer the kill cut off (applied or not: either is right).
+/// What writers had acknowledged (created, then deleted), the deletes sent whose
+/// answer the kill cut off (applied or not: either is right), and how many creations
+/// were sent whose answer the kill cut off (their ids are the server's to draw, so
+/// only the audit log tells whether they committed).
 #[derive(Default, Clone)]
 struct Acked {
     created: Vec<(String, String)>,
     deleted: Vec<String>,
     unanswered_deletes: Vec<String>,
+    unanswered_creates: usize,
 }
 
 /// Four writers until the server dies under them: base persons (`cycle`'s own hand
@@ -472,12 +478,18 @@ async fn write_until_killed(
                 };
                 match req.send().await {
                     Ok(r) if r.status() == 201 => {
-                        let Ok(body) = r.json::<Value>().await else { break };
+                        let Ok(body) = r.json::<Value>().await else {
+                            acked.lock().unwrap().unanswered_creates += 1;
+                            break;
+                        };
                         let id = body["id"].as_str().unwrap().to_string();
                         acked.lock().unwrap().created.push((kind.to_string(), id));
                     }
                     Ok(r) => panic!("write refused: {}", r.status()),
-                    Err(_) => break,
+                    Err(_) => {
+                        acked.lock().unwrap().unanswered_creates += 1;
+                        break;
+                    }
                 }
             }
         }));
@@ -532,26 +544,194 @@ const KILL_CYCLES: usize = 10;
 /// Acknowledged creations each cycle has at least before its kill.
 const PER_CYCLE: usize = 10;
 
-async fn sigkill_cycles(mut s: TestServer, sqlite_file: Option<PathBuf>) {
+/// The database under a server, read directly for what it holds.
+enum Database {
+    Sqlite(PathBuf),
+    Postgres(String),
+}
+
+impl Database {
+    /// The ids stored in `table` (`calibrations` or `base_persons`).
+    async fn ids(&self, table: &str) -> BTreeSet<String> {
+        let sql = format!("SELECT id FROM {table}");
+        let ids: Vec<String> = match self {
+            Database::Sqlite(file) => {
+                let pool = sqlx::SqlitePool::connect(&sqlite_url(file)).await.unwrap();
+                let ids = sqlx::query_scalar(&sql).fetch_all(&pool).await.unwrap();
+                pool.close().await;
+                ids
+            }
+            Database::Postgres(url) => {
+                let pool = sqlx::PgPool::connect(url).await.unwrap();
+                let ids = sqlx::query_scalar(&sql).fetch_all(&pool).await.unwrap();
+                pool.close().await;
+                ids
+            }
+        };
+        ids.into_iter().collect()
+    }
+}
+
+/// The whole audit log, newest first, read a page at a time with `before`.
+async fn audit_log(c: &reqwest::Client, s: &TestServer) -> Vec<Value> {
+    const PAGE: usize = 1000;
+    let mut all: Vec<Value> = Vec::new();
+    loop {
+        let before = all
+            .last()
+            .map(|e| format!("&before={}", e["seq"].as_i64().unwrap()))
+            .unwrap_or_default();
+        let resp = c
+            .get(s.http(&format!("/v1/audit?limit={PAGE}{before}")))
+            .bearer_auth(&s.admin_token)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(resp.status(), 200);
+        let body: Value = resp.json().await.unwrap();
+        let page = body["entries"].as_array().unwrap().clone();
+        let n = page.len();
+        for e in page {
+            let seq = e["seq"].as_i64().unwrap();
+            if let Some(last) = all.last() {
+                assert!(seq < last["seq"].as_i64().unwrap(), "pages out of order");
+            }
+            all.push(e);
+        }
+        if n < PAGE {
+            return all;
+        }
+    }
+}
+
+/// The audit log against what was acknowledged and what is stored now: every
+/// acknowledged creation and delete has exactly one `ok` entry, and an `ok` creation
+/// entry exists exactly for what was committed (stored now, or deleted with an `ok`
+/// delete entry), so a write the kill cut off has an entry if and only if it
+/// committed. Returns (entries checked, writes committed without an answer).
+async fn check_audit(
+    c: &reqwest::Client,
+    s: &TestServer,
+    db: &Database,
+    acked: &Acked,
+) -> (usize, usize) {
+    let log = audit_log(c, s).await;
+    let kind_of = |action: &str| match action {
+        "calibration.create" => Some("calibrations"),
+        "base_person.create" => Some("base-persons"),
+        _ => None,
+    };
+    let mut created: BTreeMap<(String, String), usize> = BTreeMap::new();
+    let mut deleted: BTreeMap<String, usize> = BTreeMap::new();
+    let mut checked = 0;
+    for e in log.iter().filter(|e| e["outcome"] == "ok") {
+        let action = e["action"].as_str().unwrap();
+        let object = || {
+            e["object"]
+                .as_str()
+                .expect("an entry names its object")
+                .to_string()
+        };
+        if let Some(kind) = kind_of(action) {
+            *created.entry((kind.to_string(), object())).or_default() += 1;
+        } else if action == "calibration.delete" {
+            *deleted.entry(object()).or_default() += 1;
+        } else {
+            continue;
+        }
+        checked += 1;
+    }
+    for ((kind, id), n) in &created {
+        assert_eq!(*n, 1, "{kind} {id}: {n} ok creation entries");
+    }
+    for (id, n) in &deleted {
+        assert_eq!(*n, 1, "calibration {id}: {n} ok delete entries");
+    }
+    for (kind, id) in &acked.created {
+        assert!(
+            created.contains_key(&(kind.clone(), id.clone())),
+            "acknowledged {kind} {id} has no ok creation entry"
+        );
+    }
+    for id in &acked.deleted {
+        assert!(
+            deleted.contains_key(id),
+            "acknowledged delete of {id} has no ok entry"
+        );
+    }
+    let stored_calibrations = db.ids("calibrations").await;
+    let stored_base_persons = db.ids("base_persons").await;
+    let stored = |kind: &str| match kind {
+        "calibrations" => &stored_calibrations,
+        _ => &stored_base_persons,
+    };
+    // Both directions: an ok creation entry is of something committed, and everything
+    // stored has its entry.
+    for (kind, id) in created.keys() {
+        let now = stored(kind).contains(id);
+        let gone = deleted.contains_key(id);
+        assert!(
+            now != gone,
+            "{kind} {id} has an ok creation entry; stored now: {now}, ok delete entry: {gone}"
+        );
+    }
+    for (kind, ids) in [
+        ("calibrations", &stored_calibrations),
+        ("base-persons", &stored_base_persons),
+    ] {
+        for id in ids {
+            assert!(
+                created.contains_key(&(kind.to_string(), id.clone())),
+                "stored {kind} {id} has no ok creation entry"
+            );
+        }
+    }
+    for id in deleted.keys() {
+        assert!(
+            acked.deleted.contains(id) || acked.unanswered_deletes.contains(id),
+            "calibration {id} has an ok delete entry but no delete of it was sent"
+        );
+    }
+    let acked_ids: BTreeSet<&(String, String)> = acked.created.iter().collect();
+    let unanswered_created = created.keys().filter(|k| !acked_ids.contains(k)).count();
+    let unanswered_deleted = acked
+        .unanswered_deletes
+        .iter()
+        .filter(|id| deleted.contains_key(*id))
+        .count();
+    (checked, unanswered_created + unanswered_deleted)
+}
+
+async fn sigkill_cycles(mut s: TestServer, db: Database) {
     let c = client();
     let base = id_of(add_profile(&c, &s, "kill-base", 12.0).await).await;
     let acked: Arc<Mutex<Acked>> = Arc::default();
+    acked
+        .lock()
+        .unwrap()
+        .created
+        .push(("base-persons".into(), base.clone()));
     let started = Instant::now();
     for cycle in 0..KILL_CYCLES {
         write_until_killed(&mut s, &base, cycle, &acked).await;
-        if let Some(file) = &sqlite_file {
+        if let Database::Sqlite(file) = &db {
             assert_eq!(integrity_check(file).await, "ok", "cycle {cycle}");
         }
         s.restart();
         let a = acked.lock().unwrap().clone();
         check_acked(&c, &s, &a).await;
     }
-    let a = acked.lock().unwrap();
+    let a = acked.lock().unwrap().clone();
     eprintln!(
         "{KILL_CYCLES} SIGKILL cycles in {:?}: {} creations and {} deletes acknowledged, none lost",
         started.elapsed(),
         a.created.len(),
         a.deleted.len()
+    );
+    let (checked, committed) = check_audit(&c, &s, &db, &a).await;
+    eprintln!(
+        "audit log: {checked} ok entries of creations and deletes checked; {} writes left unanswered by the kills (answer cut off or never sent), {committed} of them committed, each with its one entry",
+        a.unanswered_creates + a.unanswered_deletes.len()
     );
     assert!(
         a.created.len() > PER_CYCLE * KILL_CYCLES,
@@ -566,7 +746,7 @@ async fn sigkill_during_concurrent_writes_again_and_again_loses_nothing_on_sqlit
     bounded(Duration::from_secs(240), async {
         let s = TestServer::start_with(&["--no-default-profiles"], &[]);
         let file = s.database_path();
-        sigkill_cycles(s, Some(file)).await;
+        sigkill_cycles(s, Database::Sqlite(file)).await;
     })
     .await;
 }
@@ -577,7 +757,7 @@ async fn sigkill_during_concurrent_writes_again_and_again_loses_nothing_on_postg
         let server = pg::server().expect("the fault suite needs PostgreSQL");
         let url = server.fresh_database().await;
         let s = TestServer::start_with(&["--no-default-profiles", "--database-url", &url], &[]);
-        sigkill_cycles(s, None).await;
+        sigkill_cycles(s, Database::Postgres(url)).await;
     })
     .await;
 }
