@@ -50,7 +50,13 @@ pub fn app() -> &'static App {
                 .expect("body");
             let v: serde_json::Value = serde_json::from_slice(&body).expect("JSON");
             let id = v["id"].as_str().expect("id");
-            state.service.prepared(id).await.expect("prepared")
+            // Made without a token (the open mode): the anonymous client's to open.
+            let anonymous = handfit::service::auth::Principal::anonymous();
+            state
+                .service
+                .prepared(&anonymous, id)
+                .await
+                .expect("prepared")
         });
         App {
             runtime,

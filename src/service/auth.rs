@@ -141,7 +141,8 @@ pub fn draw_token() -> String {
 }
 
 /// True for text of the server's own token form (so worth a lookup in the store).
-fn drawn_form(token: &str) -> bool {
+/// Public for the fuzz targets.
+pub fn drawn_form(token: &str) -> bool {
     token
         .strip_prefix(TOKEN_PREFIX)
         .is_some_and(|h| h.len() == 2 * TOKEN_BYTES && h.bytes().all(|b| b.is_ascii_hexdigit()))

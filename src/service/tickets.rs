@@ -142,6 +142,75 @@ impl Tickets {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    /// A corpus ticket of the `credentials` fuzz target (fuzz/corpus/credentials/):
+    /// issued for `fuzz-calibration` under the fuzz targets' admin token, for the
+    /// anonymous principal, expiring in 2100.
+    const CORPUS_TICKET: &str = "4102444800.000102030405060708090a0b0c0d0e0f.7b226964223a6e756c6c2c226e616d65223a22616e6f6e796d6f7573222c2273636f7065223a22636c69656e74222c22746f6b656e5f6964223a6e756c6c7d.1c247896266dda39353d818af5d74b86f5c5e5e8bcb01051634ee98ded59124d";
+
+    /// What the `credentials` fuzz target asserts of a ticket's text: no panic, and
+    /// acceptance only with the MAC (once, for its calibration, under its key, and not
+    /// with a digit of the MAC changed). True when accepted.
+    fn redeem_checked(text: &str) -> bool {
+        let key = "fuzz-admin-token";
+        let t = Tickets::new(key);
+        let Ok(principal) = t.redeem("fuzz-calibration", text) else {
+            return false;
+        };
+        assert!(t.redeem("fuzz-calibration", text).is_err(), "taken twice");
+        let fresh = || Tickets::new(key);
+        assert!(fresh().redeem("another", text).is_err());
+        assert!(
+            Tickets::new("another key")
+                .redeem("fuzz-calibration", text)
+                .is_err()
+        );
+        let (rest, last) = text.split_at(text.len() - 1);
+        let changed = if last == "0" { "1" } else { "0" };
+        assert!(
+            fresh()
+                .redeem("fuzz-calibration", &format!("{rest}{changed}"))
+                .is_err()
+        );
+        let who = hex::decode(text.split('.').nth(2).unwrap()).unwrap();
+        assert_eq!(serde_json::to_vec(&principal).unwrap(), who);
+        true
+    }
+
+    #[test]
+    fn the_fuzz_corpus_ticket_is_one_of_this_key() {
+        assert!(redeem_checked(CORPUS_TICKET));
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(4000))]
+
+        /// Garbage is refused, and so is a corpus ticket with any one character
+        /// replaced, inserted or removed, unless it still means the same bytes (a hex
+        /// digit's case, a leading zero of the expiry).
+        #[test]
+        fn garbage_and_changed_tickets_are_refused(
+            garbage in "\\PC{0,200}",
+            at in any::<prop::sample::Index>(),
+            with in "[0-9a-fA-F.x]",
+            how in 0..3u8,
+        ) {
+            prop_assert!(!redeem_checked(&garbage));
+            let mut text: Vec<char> = CORPUS_TICKET.chars().collect();
+            let i = at.index(text.len());
+            let c = with.chars().next().unwrap();
+            match how {
+                0 => text[i] = c,
+                1 => text.insert(i, c),
+                _ => { text.remove(i); }
+            }
+            let text: String = text.into_iter().collect();
+            let lower = text.to_ascii_lowercase();
+            let same = lower == CORPUS_TICKET || lower.strip_prefix('0') == Some(CORPUS_TICKET);
+            prop_assert_eq!(redeem_checked(&text), same, "{}", text);
+        }
+    }
 
     #[test]
     fn a_ticket_opens_its_calibration_once() {
