@@ -25,6 +25,14 @@ info:
       only when the server has some (`HANDFIT_CLIENT_TOKENS`); the admin token is
       accepted there too. No token or a malformed `Authorization` header is 401, a
       token that is not good for the route is 403.
+    - Expensive work is limited per client (the client is its token when the server
+      accepts the token, else its address): model fits (creating a calibration,
+      enrolling trials, uploading or replacing a base person; 30 at once, then 1 per
+      second, `--fit-rate`, `--fit-burst`) and frames estimated over REST (100,000 at
+      once, then 10,000 per second, `--estimate-rate`, `--estimate-burst`). Past a limit
+      the answer is 429 `rate_limited` with `Retry-After` in whole seconds. A stream may
+      send 1000 messages per second after a burst of 1000 (`--ws-max-frame-rate`,
+      `--ws-frame-burst`); past it, it is closed with 4029.
     - A new database starts with the synthetic base persons of `profiles/` (unless the
       server runs with `--no-default-profiles`). They are loaded only into a database
       that has never held a base person, so base persons an admin deleted, the bundled
@@ -123,6 +131,13 @@ components:
         application/problem+json:
           schema: { $ref: '#/components/schemas/Problem' }
           example: { type: 'urn:handfit:problem:unsupported_media_type', title: Unsupported media type, status: 415, detail: 'the request body must be JSON with `Content-Type: application/json`', code: unsupported_media_type }
+    RateLimited:
+      description: '`rate_limited`: the client has used up its allowance of model fits (`--fit-rate` per second after a burst of `--fit-burst`, 1 and 30 by default) or of frames estimated over REST (`--estimate-rate` after `--estimate-burst`, 10,000 and 100,000 by default). `Retry-After` says in whole seconds (at least 1) when the request would be let through.'
+      headers: { Retry-After: { schema: { type: integer, minimum: 1 }, description: Whole seconds to wait. } }
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/Problem' }
+          example: { type: 'urn:handfit:problem:rate_limited', title: Too many requests, status: 429, detail: 'too many model fits from this client: at most 1 per second (burst 30); try again in 1 s', code: rate_limited }
     Unavailable:
       description: '`unavailable` (the database does not answer, the server is shutting down) or `too_many_sessions` (`--max-sessions` are live; `Retry-After` says when to try again).'
       content:
@@ -140,7 +155,7 @@ components:
         detail: { type: string, description: What is wrong. For 5xx a generic sentence; the cause is in the server log. }
         code:
           type: string
-          enum: [invalid_input, not_found, conflict, unauthorized, forbidden, payload_too_large, request_timeout, unsupported_media_type, method_not_allowed, insufficient_base_persons, too_many_sessions, unavailable, internal, estimation_failed, unprocessable_input]
+          enum: [invalid_input, not_found, conflict, unauthorized, forbidden, payload_too_large, request_timeout, unsupported_media_type, method_not_allowed, insufficient_base_persons, too_many_sessions, unavailable, internal, estimation_failed, unprocessable_input, rate_limited]
           description: |
             Stable code and its status: `invalid_input` 400, `unauthorized` 401 (no or
             malformed token), `forbidden` 403 (wrong token, or an Origin not allowed),
@@ -560,6 +575,7 @@ paths:
         '408': { $ref: '#/components/responses/RequestTimeout' }
         '413': { $ref: '#/components/responses/PayloadTooLarge' }
         '415': { $ref: '#/components/responses/UnsupportedMediaType' }
+        '429': { $ref: '#/components/responses/RateLimited' }
         '503': { $ref: '#/components/responses/Busy' }
   /v1/base-persons/{id}:
     parameters: [{ $ref: '#/components/parameters/Id' }]
@@ -590,6 +606,7 @@ paths:
         '408': { $ref: '#/components/responses/RequestTimeout' }
         '413': { $ref: '#/components/responses/PayloadTooLarge' }
         '415': { $ref: '#/components/responses/UnsupportedMediaType' }
+        '429': { $ref: '#/components/responses/RateLimited' }
         '503': { $ref: '#/components/responses/Busy' }
     patch:
       tags: [base persons]
@@ -738,6 +755,7 @@ paths:
         '413': { $ref: '#/components/responses/PayloadTooLarge' }
         '415': { $ref: '#/components/responses/UnsupportedMediaType' }
         '422': { $ref: '#/components/responses/Unprocessable' }
+        '429': { $ref: '#/components/responses/RateLimited' }
         '503': { $ref: '#/components/responses/Busy' }
   /v1/calibrations/{id}:
     parameters: [{ $ref: '#/components/parameters/Id' }]
@@ -806,6 +824,7 @@ paths:
         '409': { $ref: '#/components/responses/Conflict' }
         '413': { $ref: '#/components/responses/PayloadTooLarge' }
         '415': { $ref: '#/components/responses/UnsupportedMediaType' }
+        '429': { $ref: '#/components/responses/RateLimited' }
         '503': { $ref: '#/components/responses/Busy' }
   /v1/calibrations/{id}/enrollment:
     parameters: [{ $ref: '#/components/parameters/Id' }]
@@ -836,6 +855,7 @@ paths:
         '413': { $ref: '#/components/responses/PayloadTooLarge' }
         '415': { $ref: '#/components/responses/UnsupportedMediaType' }
         '422': { $ref: '#/components/responses/Unprocessable' }
+        '429': { $ref: '#/components/responses/RateLimited' }
         '503': { $ref: '#/components/responses/Busy' }
   /v1/calibrations/{id}/stream-tickets:
     parameters: [{ $ref: '#/components/parameters/Id' }]
@@ -928,6 +948,7 @@ paths:
         | 1007 | a text message that is not UTF-8 |
         | 1008 | policy: silent for twice `--ws-idle-timeout` (it is pinged after one), or not reading its answers (more than `--ws-send-queue` answers waiting) |
         | 1009 | a message over `--ws-max-message` bytes (64 KiB by default) |
+        | 4029 | the client sent messages faster than `--ws-max-frame-rate` per second (1000 by default) after a burst of `--ws-frame-burst` (1000); the reason says the limit. The answers to the messages before it are sent first |
 
         Every session is recorded when it ends.
       security: [{ client: [] }, {}]

@@ -1,5 +1,6 @@
 //! Server configuration: every default, written once ([`defaults`]), the validated
-//! [`Config`] shared read-only by the server, and browser origins in canonical form.
+//! [`Config`] shared read-only by the server, rate limits ([`RateLimit`]) and browser
+//! origins in canonical form.
 use std::net::{Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
 use std::time::Duration;
@@ -41,6 +42,90 @@ pub mod defaults {
     pub const SESSION_RETENTION: Duration = crate::store::Retention::DEFAULT.max_age;
     /// ... and at most this many (the newest).
     pub const SESSION_RETENTION_ROWS: u64 = crate::store::Retention::DEFAULT.max_rows;
+    /// Model fits one client may start ([`FIT_BURST`] at once, then [`FIT_RATE`] per
+    /// second): creating a calibration, enrolling trials into one, uploading or
+    /// replacing a base person. Each fits a model, from milliseconds to about a second
+    /// of CPU. A person calibrates once per session and enrols a few trials, and a
+    /// script that onboards a group of users or a person who retries stays within the
+    /// burst; a client that keeps on gets one fit per second, a small share of a core.
+    pub const FIT_BURST: u32 = 30;
+    pub const FIT_RATE: f64 = 1.0;
+    /// Frames one client may have estimated over REST (`POST .../estimate`), counted by
+    /// frame since a batch costs what its frames cost: ten batches of the largest size
+    /// (10,000 frames, `service::input::MAX_ESTIMATE_FRAMES`) at once, 18 minutes of a
+    /// 90 Hz glove, then one such batch per second, ten times what a stream may send
+    /// ([`WS_MAX_FRAME_RATE`]). A tool that estimates whole recordings, or a client that
+    /// posts frame by frame at a glove's rate, never meets it.
+    pub const ESTIMATE_BURST: u32 = 100_000;
+    pub const ESTIMATE_RATE: f64 = 10_000.0;
+    /// Messages (frames, configs, anything) one stream may send per second: gloves send
+    /// 50 to 200 Hz and VR runtimes run at 90 to 120 Hz, so 1000 per second is five
+    /// times the fastest glove. The burst, one second's worth, lets a client catch up
+    /// after a stall (a timer that fell behind and sends what it owes; `handfit load`
+    /// does) and covers a recording of up to 1000 frames sent at once.
+    pub const WS_MAX_FRAME_RATE: f64 = 1000.0;
+    pub const WS_FRAME_BURST: u32 = 1000;
+    /// How often the per-client limiters forget the clients whose allowance is whole
+    /// again (those that have not been limited for a full refill), which bounds their
+    /// memory by the clients of the last few minutes.
+    pub const RATE_LIMIT_SWEEP: Duration = Duration::from_secs(60);
+}
+
+/// A rate limit: `burst` at once, then `per_second` (a token bucket; the rule is
+/// `crate::service::limits`). `per_second` 0 turns it off.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RateLimit {
+    pub per_second: f64,
+    pub burst: u32,
+}
+
+impl RateLimit {
+    pub const fn new(per_second: f64, burst: u32) -> RateLimit {
+        RateLimit { per_second, burst }
+    }
+
+    /// No limit.
+    pub const OFF: RateLimit = RateLimit::new(0.0, 1);
+
+    pub fn is_on(&self) -> bool {
+        self.per_second != 0.0
+    }
+
+    /// The time one unit of the allowance takes to come back; `None` when off or when
+    /// the rate cannot be honoured (not a positive finite number, or a period outside
+    /// 1 ns to a year).
+    pub fn period(&self) -> Option<Duration> {
+        if !(self.per_second.is_finite() && self.per_second > 0.0) {
+            return None;
+        }
+        Duration::try_from_secs_f64(1.0 / self.per_second)
+            .ok()
+            .filter(|p| !p.is_zero() && *p <= Duration::from_secs(365 * 24 * 3600))
+    }
+
+    /// Refuses a limit that cannot be honoured, naming its flags.
+    fn check(&self, rate_flag: &'static str, burst_flag: &'static str) -> Result<(), ConfigError> {
+        if !self.is_on() {
+            return Ok(());
+        }
+        if self.period().is_none() {
+            return Err(ConfigError::BadRate(rate_flag));
+        }
+        if self.burst == 0 {
+            return Err(ConfigError::NoBurst(burst_flag));
+        }
+        Ok(())
+    }
+}
+
+impl std::fmt::Display for RateLimit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.is_on() {
+            write!(f, "{} per second (burst {})", self.per_second, self.burst)
+        } else {
+            f.write_str("no limit")
+        }
+    }
 }
 
 /// How log lines are written.
@@ -100,6 +185,12 @@ pub struct Config {
     pub body_min_rate: u64,
     /// Bytes of request bodies held at once by all requests together (503 past it).
     pub inflight_body_limit: usize,
+    /// Model fits per client (429 past it).
+    pub fit_limit: RateLimit,
+    /// Frames estimated over REST per client (429 past it).
+    pub estimate_limit: RateLimit,
+    /// Messages per stream (the stream is closed with 4029 past it).
+    pub ws_frame_limit: RateLimit,
     pub log_format: LogFormat,
 }
 
@@ -136,6 +227,12 @@ pub enum ConfigError {
         "--inflight-body-limit must be at least --body-limit, or no body of the largest size could ever be read"
     )]
     InflightBelowBodyLimit,
+    #[error(
+        "{0} must be 0 (no limit) or a positive number per second, at most 1e9 and at least one a year"
+    )]
+    BadRate(&'static str),
+    #[error("{0} must be at least 1")]
+    NoBurst(&'static str),
 }
 
 impl Config {
@@ -163,6 +260,9 @@ impl Config {
             body_read_timeout: defaults::BODY_READ_TIMEOUT,
             body_min_rate: defaults::BODY_MIN_RATE,
             inflight_body_limit: defaults::INFLIGHT_BODY_LIMIT,
+            fit_limit: RateLimit::new(defaults::FIT_RATE, defaults::FIT_BURST),
+            estimate_limit: RateLimit::new(defaults::ESTIMATE_RATE, defaults::ESTIMATE_BURST),
+            ws_frame_limit: RateLimit::new(defaults::WS_MAX_FRAME_RATE, defaults::WS_FRAME_BURST),
             log_format: LogFormat::Text,
         }
     }
@@ -202,6 +302,11 @@ impl Config {
         if self.inflight_body_limit < self.body_limit {
             return Err(ConfigError::InflightBelowBodyLimit);
         }
+        self.fit_limit.check("--fit-rate", "--fit-burst")?;
+        self.estimate_limit
+            .check("--estimate-rate", "--estimate-burst")?;
+        self.ws_frame_limit
+            .check("--ws-max-frame-rate", "--ws-frame-burst")?;
         Ok(())
     }
 }
@@ -368,6 +473,18 @@ mod tests {
         let mut c = base.clone();
         c.inflight_body_limit = c.body_limit - 1;
         assert_eq!(c.check(), Err(ConfigError::InflightBelowBodyLimit));
+        let mut c = base.clone();
+        c.fit_limit = RateLimit::new(f64::NAN, 3);
+        assert_eq!(c.check(), Err(ConfigError::BadRate("--fit-rate")));
+        c.fit_limit = RateLimit::new(-1.0, 3);
+        assert_eq!(c.check(), Err(ConfigError::BadRate("--fit-rate")));
+        c.fit_limit = RateLimit::new(1e12, 3);
+        assert_eq!(c.check(), Err(ConfigError::BadRate("--fit-rate")));
+        c.fit_limit = RateLimit::new(0.5, 0);
+        assert_eq!(c.check(), Err(ConfigError::NoBurst("--fit-burst")));
+        // Off: the burst is not looked at.
+        c.fit_limit = RateLimit::new(0.0, 0);
+        assert_eq!(c.check(), Ok(()));
         let mut c = base;
         c.ws_idle_timeout = Duration::ZERO;
         assert_eq!(

@@ -40,11 +40,14 @@ pub enum ProblemCode {
     /// Well-formed input whose data cannot be used: a measured hand size outside the
     /// human range, an enrollment trial the calibration's model cannot take.
     UnprocessableInput,
+    /// The client has used up its allowance of an expensive operation (model fits,
+    /// estimated frames); `Retry-After` says when the next one is allowed.
+    RateLimited,
 }
 
 impl ProblemCode {
     /// Every code, for checks that each is documented and counted.
-    pub const ALL: [ProblemCode; 15] = [
+    pub const ALL: [ProblemCode; 16] = [
         ProblemCode::InvalidInput,
         ProblemCode::NotFound,
         ProblemCode::Conflict,
@@ -60,6 +63,7 @@ impl ProblemCode {
         ProblemCode::Internal,
         ProblemCode::EstimationFailed,
         ProblemCode::UnprocessableInput,
+        ProblemCode::RateLimited,
     ];
 
     /// The wire name: `code` of problem+json and of error frames, the metric label.
@@ -80,6 +84,7 @@ impl ProblemCode {
             ProblemCode::Internal => "internal",
             ProblemCode::EstimationFailed => "estimation_failed",
             ProblemCode::UnprocessableInput => "unprocessable_input",
+            ProblemCode::RateLimited => "rate_limited",
         }
     }
 
@@ -101,6 +106,7 @@ impl ProblemCode {
             ProblemCode::Internal => "Internal error",
             ProblemCode::EstimationFailed => "Estimation failed",
             ProblemCode::UnprocessableInput => "Unprocessable input",
+            ProblemCode::RateLimited => "Too many requests",
         }
     }
 
@@ -118,6 +124,7 @@ impl ProblemCode {
             ProblemCode::PayloadTooLarge => 413,
             ProblemCode::UnsupportedMediaType => 415,
             ProblemCode::EstimationFailed | ProblemCode::UnprocessableInput => 422,
+            ProblemCode::RateLimited => 429,
             ProblemCode::Internal => 500,
             ProblemCode::TooManySessions | ProblemCode::Unavailable => 503,
         }

@@ -33,7 +33,8 @@ pub struct LoadArgs {
     /// Concurrent sessions.
     #[arg(long, default_value_t = 100)]
     pub sessions: usize,
-    /// Frames per second per session.
+    /// Frames per second per session (a server closes a session past its
+    /// `--ws-max-frame-rate`, 1000 by default, with 4029).
     #[arg(long, default_value_t = 75.0)]
     pub rate: f64,
     /// How long each session sends (or, with `--idle`, stays open).

@@ -2,7 +2,11 @@
 //! with one frame of 5 numbers per line) to a calibration and prints every answer as a
 //! JSON line; with `--simulate`, makes a simulated user, calibrates it on the server from
 //! its fist, streams its motions and reports the joint-angle error against the truth.
-//! `--rate` paces the frames as a glove would; `--reconnect` replaces a session that
+//! `--rate` paces the frames as a glove would; without it they go as fast as the window
+//! allows, but never faster than a server with the default `--ws-max-frame-rate`
+//! takes (1000 per second: past it the server closes the stream with 4029, and a
+//! window of answers alone does not keep under it against a fast server and a long
+//! recording). `--reconnect` replaces a session that
 //! drops and goes on from the next frame, reporting the frames lost in flight and how
 //! long the answers stopped ([`crate::client::reconnect`]).
 use super::CliError;
@@ -52,7 +56,9 @@ pub struct ReplayArgs {
     /// Frames in flight before waiting for answers.
     #[arg(long, default_value_t = 32)]
     pub window: usize,
-    /// Frames per second, as a glove sends them; by default as fast as the window allows.
+    /// Frames per second, as a glove sends them; by default as fast as the window
+    /// allows, up to the server's default frame rate (1000 per second: a server with
+    /// a lower `--ws-max-frame-rate` needs `--rate` below it).
     #[arg(long, value_parser = parse_rate)]
     pub rate: Option<f64>,
     /// When the session drops, open a new one on the same calibration and go on from
@@ -298,16 +304,6 @@ async fn next_answer(ws: &mut ClientStream) -> Result<ServerFrame, CliError> {
     }
 }
 
-/// The next tick of the pace, or never when frames go as fast as the window allows.
-async fn next_tick(pace: &mut Option<tokio::time::Interval>) {
-    match pace {
-        Some(p) => {
-            p.tick().await;
-        }
-        None => std::future::pending().await,
-    }
-}
-
 /// What a stream did, for the summary, also when it failed part-way.
 #[derive(Debug, Default)]
 struct Run {
@@ -338,11 +334,17 @@ async fn stream(
     run.opened = true;
     let n = frames.len() as u64;
     let window = args.window.max(1) as u64;
-    let mut pace = args.rate.map(|r| {
-        let mut p = tokio::time::interval(Duration::from_secs_f64(1.0 / r));
+    // A frame is sent on a tick, never ahead of one: by any time the frames sent are at
+    // most one more than the ticks elapsed, which a server's limit at this rate (with
+    // any burst, its allowance full when the stream opens) always takes.
+    let mut pace = {
+        let rate = args
+            .rate
+            .unwrap_or(crate::config::defaults::WS_MAX_FRAME_RATE);
+        let mut p = tokio::time::interval(Duration::from_secs_f64(1.0 / rate));
         p.set_missed_tick_behavior(MissedTickBehavior::Burst);
         p
-    });
+    };
     // Frames `expected..next` are in flight on this session.
     let (mut next, mut expected) = (0u64, 0u64);
     let mut last_answer = Instant::now();
@@ -358,42 +360,37 @@ async fn stream(
             run.sent = *next;
             Message::text(String::from_utf8(buf.clone()).expect("serde_json writes UTF-8"))
         };
-        let dropped: Option<String> = if can_send && pace.is_none() {
-            let m = take(&mut next);
-            ws.send(m).await.err().map(|e| format!("send failed: {e}"))
-        } else {
-            tokio::select! {
-                _ = next_tick(&mut pace), if can_send => {
-                    let m = take(&mut next);
-                    ws.send(m).await.err().map(|e| format!("send failed: {e}"))
-                }
-                m = ws.next() => match m {
-                    Some(Ok(Message::Text(t))) => {
-                        let a: ServerFrame = serde_json::from_str(t.as_str())?;
-                        if a.seq != Some(expected) {
-                            return Err(format!("answer out of order: expected seq {expected}, got {a:?}").into());
-                        }
-                        let now = Instant::now();
-                        if let Some((i, before)) = waiting.take() {
-                            run.interruptions[i].gap_ms = Some((now - before).as_secs_f64() * 1000.0);
-                        }
-                        last_answer = now;
-                        on_answer(expected, &a)?;
-                        bar.inc(1);
-                        expected += 1;
-                        None
+        let dropped: Option<String> = tokio::select! {
+            _ = pace.tick(), if can_send => {
+                let m = take(&mut next);
+                ws.send(m).await.err().map(|e| format!("send failed: {e}"))
+            }
+            m = ws.next() => match m {
+                Some(Ok(Message::Text(t))) => {
+                    let a: ServerFrame = serde_json::from_str(t.as_str())?;
+                    if a.seq != Some(expected) {
+                        return Err(format!("answer out of order: expected seq {expected}, got {a:?}").into());
                     }
-                    Some(Ok(Message::Close(f))) => Some(match f {
-                        Some(f) => format!("the server closed the stream: {} {}", u16::from(f.code), f.reason),
-                        None => "the server closed the stream without a code".into(),
-                    }),
-                    Some(Ok(_)) => None,
-                    Some(Err(e)) => Some(format!("read failed: {e}")),
-                    None => Some("the server ended the stream".into()),
-                },
-                _ = tokio::time::sleep_until(last_answer + ANSWER_TIMEOUT), if expected < next => {
-                    Some(format!("no answer from the server for {} s", ANSWER_TIMEOUT.as_secs()))
+                    let now = Instant::now();
+                    if let Some((i, before)) = waiting.take() {
+                        run.interruptions[i].gap_ms = Some((now - before).as_secs_f64() * 1000.0);
+                    }
+                    last_answer = now;
+                    on_answer(expected, &a)?;
+                    bar.inc(1);
+                    expected += 1;
+                    None
                 }
+                Some(Ok(Message::Close(f))) => Some(match f {
+                    Some(f) => format!("the server closed the stream: {} {}", u16::from(f.code), f.reason),
+                    None => "the server closed the stream without a code".into(),
+                }),
+                Some(Ok(_)) => None,
+                Some(Err(e)) => Some(format!("read failed: {e}")),
+                None => Some("the server ended the stream".into()),
+            },
+            _ = tokio::time::sleep_until(last_answer + ANSWER_TIMEOUT), if expected < next => {
+                Some(format!("no answer from the server for {} s", ANSWER_TIMEOUT.as_secs()))
             }
         };
         let Some(cause) = dropped else { continue };
@@ -432,9 +429,7 @@ async fn stream(
                 waiting = Some((run.interruptions.len(), last_answer));
                 last_answer = now;
                 run.interruptions.push(event);
-                if let Some(p) = pace.as_mut() {
-                    p.reset();
-                }
+                pace.reset();
             }
             Err(e) => {
                 event.failed = Some(e.to_string());

@@ -1,7 +1,7 @@
 //! `handfit serve`: flags and environment (flags win, then environment, then defaults),
 //! logging, binding, and the start and stop of the server.
 use super::CliError;
-use crate::config::{Config, ConfigError, DefaultProfiles, LogFormat, Origin, defaults};
+use crate::config::{Config, ConfigError, DefaultProfiles, LogFormat, Origin, RateLimit, defaults};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
@@ -74,6 +74,29 @@ pub struct ServeArgs {
     /// that would go past it is answered 503 with Retry-After.
     #[arg(long, env = "HANDFIT_INFLIGHT_BODY_LIMIT", default_value_t = defaults::INFLIGHT_BODY_LIMIT)]
     pub inflight_body_limit: usize,
+    /// Model fits (creating a calibration, enrolling trials, uploading or replacing a
+    /// base person) per second per client, after the burst; past it, 429 with
+    /// Retry-After. 0: no limit.
+    #[arg(long, env = "HANDFIT_FIT_RATE", default_value_t = defaults::FIT_RATE)]
+    pub fit_rate: f64,
+    /// Model fits a client may start at once.
+    #[arg(long, env = "HANDFIT_FIT_BURST", default_value_t = defaults::FIT_BURST)]
+    pub fit_burst: u32,
+    /// Frames estimated over REST (`POST /v1/calibrations/{id}/estimate`) per second per
+    /// client, after the burst; past it, 429 with Retry-After. 0: no limit.
+    #[arg(long, env = "HANDFIT_ESTIMATE_RATE", default_value_t = defaults::ESTIMATE_RATE)]
+    pub estimate_rate: f64,
+    /// Frames a client may have estimated over REST at once (a larger batch is refused
+    /// with 400: send it in parts).
+    #[arg(long, env = "HANDFIT_ESTIMATE_BURST", default_value_t = defaults::ESTIMATE_BURST)]
+    pub estimate_burst: u32,
+    /// Messages per second one stream may send, after the burst; past it the stream is
+    /// closed with 4029. 0: no limit.
+    #[arg(long, env = "HANDFIT_WS_MAX_FRAME_RATE", default_value_t = defaults::WS_MAX_FRAME_RATE)]
+    pub ws_max_frame_rate: f64,
+    /// Messages one stream may send at once.
+    #[arg(long, env = "HANDFIT_WS_FRAME_BURST", default_value_t = defaults::WS_FRAME_BURST)]
+    pub ws_frame_burst: u32,
     /// Log line format (logs go to standard error).
     #[arg(long, env = "HANDFIT_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
@@ -149,6 +172,9 @@ impl ServeArgs {
         config.body_read_timeout = self.body_read_timeout.into();
         config.body_min_rate = self.body_min_rate;
         config.inflight_body_limit = self.inflight_body_limit;
+        config.fit_limit = RateLimit::new(self.fit_rate, self.fit_burst);
+        config.estimate_limit = RateLimit::new(self.estimate_rate, self.estimate_burst);
+        config.ws_frame_limit = RateLimit::new(self.ws_max_frame_rate, self.ws_frame_burst);
         config.log_format = self.log_format;
         config.check()?;
         Ok((config, generated))

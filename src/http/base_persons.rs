@@ -3,6 +3,7 @@
 //! the service's.
 use super::error::ApiError;
 use super::extract::{Json, JsonResponse, Query};
+use super::limits::FitAllowed;
 use super::{Admin, Client, no_content};
 use crate::estimation::{BasePerson, CovarianceTest, FitDiagnostics, Recording};
 use crate::service::base_persons::{BasePersonInput, HAND_SIZE_MODEL};
@@ -66,6 +67,7 @@ fn out(row: &BasePersonRow) -> JsonResponse {
 pub async fn create(
     State(state): State<AppState>,
     _: Admin,
+    _: FitAllowed,
     Json(body): Json<BasePersonBody>,
 ) -> Result<JsonResponse, ApiError> {
     let row = state.service.add_base_person(body.into()).await?;
@@ -77,6 +79,7 @@ pub async fn create(
 pub async fn replace(
     State(state): State<AppState>,
     _: Admin,
+    _: FitAllowed,
     Path(id): Path<String>,
     Json(body): Json<BasePersonBody>,
 ) -> Result<JsonResponse, ApiError> {

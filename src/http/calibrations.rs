@@ -3,6 +3,7 @@
 //! only; the rules are the service's.
 use super::error::ApiError;
 use super::extract::{Json, JsonResponse, Query};
+use super::limits::{ClientKey, FitAllowed};
 use super::{Client, no_content};
 use crate::estimation::hand_joints::{Handedness, Splay};
 use crate::estimation::hand_size::ResolvedHandSize;
@@ -153,6 +154,7 @@ fn fields(row: &CalibrationRow) -> CalibrationOut<'_> {
 pub async fn create(
     State(state): State<AppState>,
     _: Client,
+    _: FitAllowed,
     Json(body): Json<CalibrationBody>,
 ) -> Result<JsonResponse, ApiError> {
     let row = state.service.create_calibration(body.into()).await?;
@@ -167,6 +169,7 @@ pub async fn create(
 pub async fn enroll(
     State(state): State<AppState>,
     _: Client,
+    _: FitAllowed,
     Path(id): Path<String>,
     Json(body): Json<EnrollmentBody>,
 ) -> Result<JsonResponse, ApiError> {
@@ -289,9 +292,12 @@ impl Serialize for EstimateOut<'_> {
 pub async fn estimate(
     State(state): State<AppState>,
     _: Client,
+    ClientKey(key): ClientKey,
     Path(id): Path<String>,
     Json(body): Json<EstimateBody>,
 ) -> Result<JsonResponse, ApiError> {
+    // Counted by frame: known only now that the body is parsed.
+    state.service.limits.estimate(&key, body.frames.len())?;
     let choice = EstimatorChoice {
         estimator: body.estimator,
         object: body.object,

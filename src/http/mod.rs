@@ -11,11 +11,13 @@ pub mod body;
 mod calibrations;
 mod error;
 pub mod extract;
+mod limits;
 mod ops;
 mod sessions;
 
 pub use auth::{Admin, Client};
 pub use error::{Answered, ApiError, PROBLEM_JSON};
+pub use limits::rate_limited_routes;
 
 use crate::problem::ProblemCode;
 use crate::state::AppState;

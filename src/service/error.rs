@@ -41,6 +41,14 @@ pub enum ServiceError {
     Forbidden(String),
     #[error("the server already has its maximum of {max} streaming sessions")]
     TooManySessions { max: usize },
+    /// The client has used up its allowance of `what` (a rate limit of
+    /// [`crate::service::limits`]); the next one is allowed in `retry_after_s`.
+    #[error("too many {what} from this client: at most {limit}; try again in {retry_after_s} s")]
+    RateLimited {
+        what: &'static str,
+        limit: crate::config::RateLimit,
+        retry_after_s: u32,
+    },
     #[error("{0}")]
     Unavailable(String),
     #[error(transparent)]
@@ -140,6 +148,10 @@ impl ServiceError {
             ServiceError::TooManySessions { .. } => Problem {
                 retry_after_s: Some(1),
                 ..p(C::TooManySessions, self.to_string())
+            },
+            ServiceError::RateLimited { retry_after_s, .. } => Problem {
+                retry_after_s: Some(*retry_after_s),
+                ..p(C::RateLimited, self.to_string())
             },
             ServiceError::Unavailable(d) => Problem {
                 retry_after_s: Some(1),

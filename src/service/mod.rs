@@ -3,7 +3,8 @@
 //! other; it owns input checks ([`input`]), who may do what ([`auth`]), base persons
 //! and the hand-size model ([`base_persons`]), calibrations and their prepared models
 //! ([`calibrations`]), enrollment of a user's own trials ([`enrollment`]), live sessions and their records ([`sessions`]), stream tickets
-//! ([`tickets`]) and the bundled profiles ([`bundled`]). Its one error type,
+//! ([`tickets`]), rate limits per client and per stream ([`limits`]) and the bundled
+//! profiles ([`bundled`]). Its one error type,
 //! [`ServiceError`], becomes what a client sees in one place ([`ServiceError::problem`]).
 pub mod auth;
 pub mod base_persons;
@@ -12,6 +13,7 @@ pub mod calibrations;
 pub mod enrollment;
 pub mod error;
 pub mod input;
+pub mod limits;
 pub mod output;
 pub mod sessions;
 pub mod tickets;
@@ -32,6 +34,7 @@ pub struct Service {
     pub tickets: tickets::Tickets,
     pub sessions: sessions::Sessions,
     pub recorder: sessions::Recorder,
+    pub limits: limits::Limits,
     /// Prepared calibrations by id and revision: a calibration changed in place (an
     /// enrollment, on any server) has a new revision, so its next use prepares it anew.
     models: Arc<quick_cache::sync::Cache<(String, i64), Arc<calibrations::PreparedCalibration>>>,
@@ -39,13 +42,15 @@ pub struct Service {
 }
 
 impl Service {
-    /// The service over an open store. Starts the session recorder on the current runtime.
+    /// The service over an open store. Starts the session recorder and the rate limits'
+    /// sweeper on the current runtime.
     pub fn new(config: &Config, store: Store, metrics: Arc<Metrics>) -> Service {
         Service {
             tokens: auth::Tokens::new(config.admin_token.clone(), config.client_tokens.clone()),
             tickets: tickets::Tickets::new(&config.admin_token),
             sessions: sessions::Sessions::new(config.max_sessions),
             recorder: sessions::Recorder::start(store.clone()),
+            limits: limits::Limits::start(config),
             models: Arc::new(quick_cache::sync::Cache::new(
                 calibrations::MODEL_CACHE_CAPACITY,
             )),

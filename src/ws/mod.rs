@@ -28,12 +28,16 @@
 //! | 1007 | a text message that is not UTF-8 |
 //! | 1008 | policy: silent for twice `--ws-idle-timeout` (it is pinged after one), or not reading its answers (more than `--ws-send-queue` answers waiting) |
 //! | 1009 | a message over `--ws-max-message` bytes (64 KiB by default) |
+//! | 4029 | the client sent messages faster than `--ws-max-frame-rate` per second (1000 by default) after a burst of `--ws-frame-burst` (1000); the reason says the limit. The answers to the messages before it are sent first |
 //!
 //! Bad frames, binary messages included, never close the session: each gets an error
 //! frame. Flow control: the server answers every frame before reading much further, so
 //! a client that sends faster than it reads is held back by TCP; when it still does not
 //! read, its answers queue in the session up to `--ws-send-queue` and then it is closed
-//! with 1008.
+//! with 1008. Rate: a stream may send `--ws-max-frame-rate` messages per second after a
+//! burst of `--ws-frame-burst` (the rule: [`crate::service::limits`]), whether it reads
+//! or not; a client that keeps to its glove's rate, or waits for answers, never meets
+//! it, and one past it is closed with 4029.
 
 pub mod machine;
 pub mod protocol;
@@ -41,6 +45,12 @@ pub mod socket;
 
 /// The streaming route, in axum's path syntax.
 pub const STREAM_PATH: &str = "/v1/calibrations/{id}/stream";
+
+/// The close code of a stream that sent faster than its frame rate. An application
+/// code (4000-4999), not the generic 1008 of the idle and non-reading closes, so that a
+/// client can tell it apart and slow down rather than reconnect at the same pace; 29
+/// as in HTTP's 429.
+pub const CLOSE_FRAME_RATE: u16 = 4029;
 
 /// The streaming routes, merged into the server's router by [`crate::app`].
 pub fn routes() -> axum::Router<crate::state::AppState> {
@@ -86,7 +96,7 @@ mod tests {
             .collect();
         assert_eq!(here, guide, "docs/api.md close codes");
         // Every code the socket loop sends is in the table.
-        for code in ["1001", "1002", "1007", "1008", "1009"] {
+        for code in ["1001", "1002", "1007", "1008", "1009", "4029"] {
             assert!(
                 here.iter().any(|r| r.starts_with(&format!("| {code} |"))),
                 "{code}"

@@ -1,7 +1,8 @@
 //! The upgrade handler and the socket loop: checks before upgrading, then one task per
-//! session that reads a frame, answers it inline through [`Session`], pings a silent
-//! client, closes on shutdown, and records the session when it ends. Close codes are
-//! listed in the [module header](super).
+//! session that reads a frame, takes it from the stream's allowance of messages
+//! ([`crate::service::limits::FrameRate`]), answers it inline through [`Session`],
+//! pings a silent client, closes on shutdown, and records the session when it ends.
+//! Close codes are listed in the [module header](super).
 use super::machine::{Outcome, Session};
 use crate::config::Origin;
 use crate::problem::Problem;
@@ -18,6 +19,7 @@ use axum::extract::{Path, State};
 use axum::http::{HeaderMap, Uri, header};
 use axum::response::{IntoResponse, Response};
 use futures_util::{Sink, SinkExt, Stream};
+use std::borrow::Cow;
 use std::collections::VecDeque;
 use std::pin::Pin;
 use std::sync::Arc;
@@ -128,7 +130,7 @@ enum End {
     /// answering close frame (when the client can still be expected to read).
     ByServer {
         code: u16,
-        reason: &'static str,
+        reason: Cow<'static, str>,
         handshake: bool,
     },
 }
@@ -193,7 +195,7 @@ async fn close(socket: &mut WebSocket, queue: &mut VecDeque<Message>, end: End) 
                 socket
                     .send(Message::Close(Some(CloseFrame {
                         code,
-                        reason: reason.into(),
+                        reason: String::from(reason).into(),
                     })))
                     .await?;
                 if handshake {
@@ -225,6 +227,7 @@ async fn drive(
     let shutdown = slot.shutdown_token().cancelled();
     tokio::pin!(shutdown);
     let mut unflushed = false;
+    let frame_rate = state.service.limits.stream();
 
     loop {
         let event = std::future::poll_fn(|cx| {
@@ -268,6 +271,19 @@ async fn drive(
             Event::Incoming(m) => {
                 last_seen = Instant::now();
                 pinged = false;
+                // Every message that asks for work counts, a refused one too; the
+                // answers of those before it still go out before the close.
+                let asks = matches!(m, Message::Text(_) | Message::Binary(_));
+                if asks
+                    && let Some(rate) = &frame_rate
+                    && !rate.admit()
+                {
+                    return End::ByServer {
+                        code: super::CLOSE_FRAME_RATE,
+                        reason: rate.close_reason().into(),
+                        handshake: false,
+                    };
+                }
                 let outcome = match m {
                     Message::Text(text) => session.on_text(text.as_str()),
                     Message::Binary(_) => session.on_binary(),
@@ -291,7 +307,7 @@ async fn drive(
                     queue.clear();
                     return End::ByServer {
                         code: close_code::POLICY,
-                        reason: "not reading: too many answers waiting",
+                        reason: "not reading: too many answers waiting".into(),
                         handshake: false,
                     };
                 }
@@ -302,7 +318,7 @@ async fn drive(
                 if now >= last_seen + idle * 2 {
                     return End::ByServer {
                         code: close_code::POLICY,
-                        reason: "idle: no message or pong in time",
+                        reason: "idle: no message or pong in time".into(),
                         handshake: false,
                     };
                 }
@@ -322,7 +338,7 @@ async fn drive(
                 answer_arrived(socket, session, queue, state, slot);
                 return End::ByServer {
                     code: close_code::AWAY,
-                    reason: "server shutting down",
+                    reason: "server shutting down".into(),
                     handshake: true,
                 };
             }
@@ -372,7 +388,7 @@ fn classify_read_error(e: axum::Error) -> End {
     match inner.downcast_ref::<tungstenite::Error>() {
         Some(tungstenite::Error::Capacity(_)) => End::ByServer {
             code: close_code::SIZE,
-            reason: "message too big",
+            reason: "message too big".into(),
             handshake: false,
         },
         // The peer went away without a closing handshake: dropped, not a protocol fault.
@@ -381,12 +397,12 @@ fn classify_read_error(e: axum::Error) -> End {
         )) => End::Dropped,
         Some(tungstenite::Error::Protocol(_)) => End::ByServer {
             code: close_code::PROTOCOL,
-            reason: "WebSocket protocol error",
+            reason: "WebSocket protocol error".into(),
             handshake: false,
         },
         Some(tungstenite::Error::Utf8(_)) => End::ByServer {
             code: close_code::INVALID,
-            reason: "text frame is not UTF-8",
+            reason: "text frame is not UTF-8".into(),
             handshake: false,
         },
         _ => End::Dropped,

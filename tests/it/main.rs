@@ -18,6 +18,7 @@ mod eval;
 mod full_path;
 mod hand_joints;
 mod joints_path;
+mod limits;
 mod measured_hand_size;
 mod openapi;
 mod postgres;

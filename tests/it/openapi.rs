@@ -50,9 +50,44 @@ fn the_stream_documents_its_close_codes() {
         .as_str()
         .unwrap();
     for code in [
-        "1000", "1001", "1002", "1005", "1006", "1007", "1008", "1009",
+        "1000", "1001", "1002", "1005", "1006", "1007", "1008", "1009", "4029",
     ] {
         assert!(text.contains(code), "close code {code} undocumented");
+    }
+}
+
+/// Every route that can answer 429 lists it, as `rate_limited` with `Retry-After`, and
+/// no other route does.
+#[test]
+fn rate_limited_routes_list_429_with_retry_after() {
+    let spec = spec();
+    let limited: BTreeSet<(String, String)> = handfit::http::rate_limited_routes()
+        .into_iter()
+        .map(|(m, p)| (m.as_str().to_lowercase(), p.to_string()))
+        .collect();
+    assert!(limited.len() >= 5, "{limited:?}");
+    let component = &spec["components"]["responses"]["RateLimited"];
+    assert!(
+        component["description"]
+            .as_str()
+            .unwrap()
+            .contains("rate_limited")
+    );
+    assert!(!component["headers"]["Retry-After"].is_null());
+    for (path, item) in spec["paths"].as_object().unwrap() {
+        for m in METHODS {
+            let Some(op) = item.get(m) else { continue };
+            let listed = op["responses"].get("429");
+            if limited.contains(&(m.to_string(), path.clone())) {
+                assert_eq!(
+                    listed.and_then(|r| r["$ref"].as_str()),
+                    Some("#/components/responses/RateLimited"),
+                    "{m} {path}"
+                );
+            } else {
+                assert!(listed.is_none(), "{m} {path} lists 429 but is not limited");
+            }
+        }
     }
 }
 

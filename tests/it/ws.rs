@@ -1,6 +1,6 @@
 //! Black-box tests of the streaming endpoint over the real binary: answers in order,
-//! bad frames, limits, tokens, origins, session counts, idle and non-reading clients,
-//! shutdown, and switching the estimator.
+//! bad frames, limits (message size, frame rate), tokens, origins, session counts, idle
+//! and non-reading clients, shutdown, and switching the estimator.
 
 use crate::common::{ANSWER_WAIT as WAIT, TestServer, Ws, answer, fixed_calibration};
 use futures_util::{SinkExt, StreamExt};
@@ -556,7 +556,17 @@ async fn a_silent_socket_is_pinged_then_closed() {
 async fn a_client_that_stops_reading_is_closed_and_others_are_served() {
     let Some(server) = TestServer::start_local_only(
         "sets --ws-send-queue and waits for no session to be live",
-        &["--no-default-profiles", "--ws-send-queue", "8"],
+        // The client sends as fast as it can until its answers back up, which takes as
+        // many frames as the kernel's socket buffers hold (here under the default burst
+        // of 1000, elsewhere maybe not): the frame rate is off, so that the send queue
+        // is the only limit this client can meet.
+        &[
+            "--no-default-profiles",
+            "--ws-send-queue",
+            "8",
+            "--ws-max-frame-rate",
+            "0",
+        ],
         &[],
     ) else {
         return;
@@ -633,4 +643,62 @@ async fn a_dropped_connection_is_recorded_as_1006() {
     drop(ws);
     let rec = wait_recorded(&server, &id, 1006).await;
     assert_eq!(rec["frames"], json!(1));
+}
+
+#[tokio::test]
+async fn a_client_past_the_frame_rate_is_closed_with_4029() {
+    // A burst of 5, then one message per 1000 s: nothing comes back while the test runs.
+    let Some(server) = TestServer::start_local_only(
+        "sets --ws-max-frame-rate and --ws-frame-burst",
+        &[
+            "--no-default-profiles",
+            "--ws-max-frame-rate",
+            "0.001",
+            "--ws-frame-burst",
+            "5",
+        ],
+        &[],
+    ) else {
+        return;
+    };
+    let id = fixed_calibration(&server, 17.0).await.0;
+    // Within the burst (a config counts like a frame): every message answered, and the
+    // session ends when the client closes it.
+    let mut ws = connect(&server, &id).await;
+    ws.send(Message::text(
+        json!({"type": "config", "estimator": "euclidean"}).to_string(),
+    ))
+    .await
+    .unwrap();
+    assert_eq!(answer(&mut ws).await["type"], json!("config"));
+    for seq in 0..4 {
+        ws.send(frame(seq, [20.0; 5])).await.unwrap();
+        assert_eq!(answer(&mut ws).await["seq"], json!(seq));
+    }
+    bye(&mut ws).await;
+    wait_recorded(&server, &id, 1000).await;
+
+    // A new session has its own burst; one message past it, sent without waiting, and
+    // the session is closed with 4029 after the answers to the five before it.
+    let mut ws = connect(&server, &id).await;
+    for seq in 0..6 {
+        ws.send(frame(seq, [20.0; 5])).await.unwrap();
+    }
+    for seq in 0..5 {
+        assert_eq!(answer(&mut ws).await["seq"], json!(seq));
+    }
+    let close = match tokio::time::timeout(WAIT, ws.next())
+        .await
+        .expect("a close frame in time")
+    {
+        Some(Ok(Message::Close(Some(f)))) => f,
+        other => panic!("expected the close frame, got {other:?}"),
+    };
+    assert_eq!(u16::from(close.code), 4029);
+    assert_eq!(
+        close.reason.as_str(),
+        "frame rate over 0.001 per second (burst 5)"
+    );
+    let rec = wait_recorded(&server, &id, 4029).await;
+    assert_eq!(rec["frames"], json!(5));
 }

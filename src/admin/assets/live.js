@@ -21,6 +21,12 @@ const MAX_IN_FLIGHT = 32;
 const MAX_BURST = 8;
 const SPEEDS = [0.25, 0.5, 1, 2, 4];
 /**
+ * Frames per second sent at most, whatever the rate and speed chosen (up to 500 x 4): a
+ * server closes a stream that sends faster than its --ws-max-frame-rate, 1000 by
+ * default, with 4029.
+ */
+const MAX_SEND_HZ = 1000;
+/**
  * Estimators the view may switch to; '' keeps the calibration's own. The others need
  * what a recording does not give (object_shape an object's size) or a calibration of
  * their own kind (adaptive).
@@ -256,7 +262,7 @@ export function mount(root, calibrationArg) {
 
   function rate() {
     const r = Number(controls.elements.rate.value);
-    return (Number.isFinite(r) && r > 0 ? r : DEFAULT_RATE_HZ) * Number(controls.elements.speed.value);
+    return Math.min(MAX_SEND_HZ, (Number.isFinite(r) && r > 0 ? r : DEFAULT_RATE_HZ) * Number(controls.elements.speed.value));
   }
 
   function resetClock() {
