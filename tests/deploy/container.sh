@@ -167,7 +167,10 @@ ok "docker stop took $stop_s s: the client got close code 1001, the server exite
 
 step "new container on the same volume"
 docker rm "$name" >/dev/null
-start b
+# The black-box suite below runs against this one: it is one client (the admin token)
+# that makes hundreds of model fits in a few minutes, so the per-client rate limits
+# are off, as the suite's harness asks of a server it is pointed at.
+start b -e HANDFIT_FIT_RATE=0 -e HANDFIT_ESTIMATE_RATE=0
 wait_healthy 60
 api -f "http://127.0.0.1:$port/v1/calibrations/$cal" >"$tmp/cal-after.json"
 python3 -c "import json, sys; sys.exit(json.load(open('$tmp/cal-before.json')) != json.load(open('$tmp/cal-after.json')))" ||

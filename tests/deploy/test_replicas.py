@@ -172,6 +172,8 @@ class Stack:
         files = ["-f", os.path.join(REPO, "deploy", "compose.yaml")]
         if stand_in == "sqlite":
             files += ["-f", os.path.join(REPO, "deploy", "compose.sqlite.yaml")]
+        # The writers create calibrations as fast as they can: the model-fit limit off.
+        files += ["-f", os.path.join(REPO, "tests", "deploy", "compose.unlimited.yaml")]
         probe = subprocess.run(["docker", "compose", "version"], capture_output=True)
         base = ["docker", "compose"] if probe.returncode == 0 else ["docker-compose"]
         self.compose_cmd = base + ["-p", self.project] + files

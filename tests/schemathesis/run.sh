@@ -24,8 +24,11 @@ cleanup() {
   rm -rf "$scratch"
 }
 trap cleanup EXIT
+# The per-client rate limits are off: schemathesis sends every case at once from one
+# client, hundreds of model fits a minute, so with them on most cases would get 429
+# rather than reach the checks being tested (the limits: tests/it/limits.rs).
 RUST_LOG=warn "$bin" serve --addr 127.0.0.1:0 --database-url "sqlite://$scratch/st.db" \
-  --admin-token "$token" >"$out" 2>"$scratch/serve.err" &
+  --admin-token "$token" --fit-rate 0 --estimate-rate 0 >"$out" 2>"$scratch/serve.err" &
 pid=$!
 for _ in $(seq 1 100); do
   url=$(sed -n 's/^handfit listening on //p' "$out")

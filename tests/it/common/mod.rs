@@ -8,14 +8,18 @@
 //! # Against a server started elsewhere
 //!
 //! ```sh
-//! handfit serve --addr 127.0.0.1:18777 --database-url sqlite:///tmp/bb/x.db --admin-token T &
+//! handfit serve --addr 127.0.0.1:18777 --database-url sqlite:///tmp/bb/x.db --admin-token T \
+//!     --fit-rate 0 --estimate-rate 0 &
 //! HANDFIT_TEST_URL=http://127.0.0.1:18777 HANDFIT_TEST_ADMIN_TOKEN=T \
 //!     cargo test --test it
 //! ```
 //!
 //! The server may already hold data (the bundled synthetic base persons, say), but must
-//! run with its default limits, without client tokens or allowed origins, and must not
-//! be used by anyone else during the run. Then:
+//! run with its default limits, except for the per-client rate limits, which must be
+//! off (`--fit-rate 0 --estimate-rate 0`: the suite is one client that makes hundreds
+//! of model fits in a few minutes, as no person does; tests/it/limits.rs checks the
+//! limits on servers of its own), without client tokens or allowed origins, and must
+//! not be used by anyone else during the run. Then:
 //! - tests take turns on it, one at a time per test binary (each holds the turn from
 //!   [`TestServer::start`] until it drops the server), so counts taken at the start of a
 //!   test stay exact while it runs;
