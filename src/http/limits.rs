@@ -1,47 +1,48 @@
 //! The REST side of the rate limits (the rule is the service's,
-//! [`crate::service::limits`]): the key a request is counted under ([`ClientKey`]) and
-//! the extractor that takes one model fit before the body is read ([`FitAllowed`]).
-//! Estimate batches are counted by frame, so their handler takes them once the body is
-//! parsed. Every route that can answer 429 is in [`rate_limited_routes`], which the
-//! OpenAPI check reads.
-use super::auth::bearer;
+//! [`crate::service::limits`]): the extractor that takes one model fit from the
+//! caller's allowance after its credential is checked and before its body is read
+//! ([`Fit`]). Estimate batches are counted by frame, so their handler takes them once
+//! the body is parsed. Every route that can answer 429 is in [`rate_limited_routes`],
+//! which the OpenAPI check reads.
 use super::error::ApiError;
+use super::{Admin, Client};
+use crate::service::auth::Caller;
 use crate::service::limits::client_key;
 use crate::state::AppState;
-use axum::extract::{ConnectInfo, FromRequestParts};
+use axum::extract::FromRequestParts;
 use axum::http::{Method, request::Parts};
-use std::net::SocketAddr;
 
-/// Extractor: the key of the client's allowance (a digest of the token it presented
-/// when the server accepts that token, else its address).
-pub struct ClientKey(pub String);
+/// A credential's extractor, and the caller it found.
+pub trait Credential {
+    fn caller(&self) -> &Caller;
+}
 
-impl FromRequestParts<AppState> for ClientKey {
-    type Rejection = ApiError;
-    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
-        let peer = parts
-            .extensions
-            .get::<ConnectInfo<SocketAddr>>()
-            .map(|c| c.0.ip());
-        Ok(ClientKey(client_key(
-            &state.service.tokens,
-            bearer(&parts.headers),
-            peer,
-        )))
+impl Credential for Admin {
+    fn caller(&self) -> &Caller {
+        &self.0
     }
 }
 
-/// Extractor: one model fit is taken from the client's allowance, or the request is
-/// answered 429 before its body is read. It goes after the credential's extractor
-/// (`Admin`, `Client`), so a request whose credential is refused costs nothing.
-pub struct FitAllowed;
+impl Credential for Client {
+    fn caller(&self) -> &Caller {
+        &self.0
+    }
+}
 
-impl FromRequestParts<AppState> for FitAllowed {
+/// Extractor: the credential `A` (`Admin`, `Client`), then one model fit taken from
+/// its caller's allowance, or 429 before the body is read. A request whose credential
+/// is refused is answered 401/403 and costs nothing.
+pub struct Fit<A>(pub A);
+
+impl<A> FromRequestParts<AppState> for Fit<A>
+where
+    A: Credential + FromRequestParts<AppState, Rejection = ApiError> + Send,
+{
     type Rejection = ApiError;
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
-        let ClientKey(key) = ClientKey::from_request_parts(parts, state).await?;
-        state.service.limits.fit(&key)?;
-        Ok(FitAllowed)
+        let credential = A::from_request_parts(parts, state).await?;
+        state.service.limits.fit(&client_key(credential.caller()))?;
+        Ok(Fit(credential))
     }
 }
 

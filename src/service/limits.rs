@@ -21,10 +21,11 @@
 //!   refused (a 429 where a 401 is due), could not weigh a batch by its frames (known
 //!   only once the body is parsed), and answers with bodies of its own; here a refusal
 //!   is a [`ServiceError`], answered as problem+json like every other error.
-//! - The key is a `&str` the transport derives for the client ([`client_key`]): the
-//!   digest of a token the server accepts, else the peer's address. Behind a proxy
-//!   every client without a token has the proxy's address and so shares one
-//!   allowance: configure client tokens there.
+//! - The key is a `&str` ([`client_key`]): the caller's principal id (a stored
+//!   client's id, or `config:<name>` for a configured one, so all the tokens of one
+//!   client share its allowance), else, for the open mode's anonymous client, its
+//!   address. Behind a proxy every anonymous client has the proxy's address and so
+//!   shares one allowance: configure clients there.
 //! - Memory: a keyed limiter holds one entry per key it has seen. A task started with
 //!   the limits calls `retain_recent` every `defaults::RATE_LIMIT_SWEEP`, which drops
 //!   the keys whose allowance has been whole again for one period (indistinguishable
@@ -34,13 +35,12 @@
 //! - `Retry-After` is the limiter's earliest time for the request, rounded up to
 //!   whole seconds and at least 1, so a client that waits that long is let through.
 use super::ServiceError;
-use super::auth::{Presented, Tokens};
+use super::auth::Caller;
 use crate::config::{Config, RateLimit, defaults};
 use governor::clock::{Clock, DefaultClock};
 use governor::middleware::NoOpMiddleware;
 use governor::state::keyed::DefaultKeyedStateStore;
 use governor::{DefaultDirectRateLimiter, Quota, RateLimiter};
-use sha2::Digest;
 use std::net::IpAddr;
 use std::num::NonZeroU32;
 use std::sync::{Arc, Weak};
@@ -121,22 +121,15 @@ impl<C: Clock + Clone> KeyedLimit<C> {
     }
 }
 
-/// The key of a client's allowance. A token the server accepts (the admin token, or a
-/// client token when some are configured) is the client: the key is its SHA-256
-/// (truncated to 128 bits, never the token itself, so a dump of the keys gives no
-/// token away). Otherwise the client is its address, an IPv6 one by its /64 (the
-/// block one host usually gets), so made-up tokens or addresses of the same block do
-/// not make new allowances; `anonymous` when the transport knows no address.
-pub fn client_key(tokens: &Tokens, presented: Presented<'_>, peer: Option<IpAddr>) -> String {
-    if let Presented::Token(t) = presented {
-        let accepted = tokens.admin(presented).is_ok()
-            || (tokens.clients_need_tokens() && tokens.client(presented).is_ok());
-        if accepted {
-            let digest = sha2::Sha256::digest(t.as_bytes());
-            return format!("token:{}", hex::encode(&digest[..16]));
-        }
+/// The key of a caller's allowance: its principal's id; for the open mode's anonymous
+/// principal (no id), its address, an IPv6 one by its /64 (the block one host usually
+/// gets), so that hopping within the block does not make new allowances;
+/// `anonymous` when the transport knows no address.
+pub fn client_key(caller: &Caller) -> String {
+    if let Some(id) = &caller.principal.id {
+        return format!("principal:{id}");
     }
-    match peer.map(|ip| ip.to_canonical()) {
+    match caller.address.map(|ip| ip.to_canonical()) {
         Some(IpAddr::V4(v4)) => format!("ip:{v4}"),
         Some(IpAddr::V6(v6)) => {
             let s = v6.segments();
@@ -352,41 +345,32 @@ mod tests {
     }
 
     #[test]
-    fn keys_are_accepted_tokens_else_addresses() {
-        let open = Tokens::new("adm", vec![]);
-        let v4: IpAddr = "192.0.2.7".parse().unwrap();
-        let key = |t: &Tokens, p, ip| client_key(t, p, ip);
-        let admin = key(&open, Presented::Token("adm"), Some(v4));
-        assert!(
-            admin.starts_with("token:") && !admin.contains("adm"),
-            "{admin}"
-        );
-        assert_eq!(admin.len(), "token:".len() + 32);
-        // Made-up tokens in the open mode are the address.
-        assert_eq!(key(&open, Presented::Token("x1"), Some(v4)), "ip:192.0.2.7");
-        assert_eq!(key(&open, Presented::Missing, Some(v4)), "ip:192.0.2.7");
-        let closed = Tokens::new("adm", vec!["c1".into(), "c2".into()]);
-        let c1 = key(&closed, Presented::Token("c1"), Some(v4));
-        let c2 = key(&closed, Presented::Token("c2"), Some(v4));
-        assert!(c1.starts_with("token:") && c1 != c2);
+    fn keys_are_principals_else_addresses() {
+        use crate::service::auth::Principal;
+        let caller = |principal: Principal, ip: Option<&str>| Caller {
+            principal,
+            address: ip.map(|a| a.parse().unwrap()),
+        };
+        let named = Principal {
+            id: Some("config:alice".into()),
+            ..Principal::anonymous()
+        };
+        // A principal is itself, wherever it asks from.
         assert_eq!(
-            key(&closed, Presented::Token("c3"), Some(v4)),
-            "ip:192.0.2.7"
+            client_key(&caller(named.clone(), Some("192.0.2.7"))),
+            "principal:config:alice"
         );
+        assert_eq!(
+            client_key(&caller(named, Some("198.51.100.1"))),
+            "principal:config:alice"
+        );
+        let anon = |ip| client_key(&caller(Principal::anonymous(), ip));
+        assert_eq!(anon(Some("192.0.2.7")), "ip:192.0.2.7");
         // IPv6 by its /64; a v4-mapped address as the v4 one.
-        let a: IpAddr = "2001:db8:1:2:aaaa::1".parse().unwrap();
-        let b: IpAddr = "2001:db8:1:2:bbbb::9".parse().unwrap();
-        assert_eq!(
-            key(&open, Presented::Missing, Some(a)),
-            "ip:2001:db8:1:2::/64"
-        );
-        assert_eq!(
-            key(&open, Presented::Missing, Some(a)),
-            key(&open, Presented::Missing, Some(b))
-        );
-        let mapped: IpAddr = "::ffff:192.0.2.7".parse().unwrap();
-        assert_eq!(key(&open, Presented::Missing, Some(mapped)), "ip:192.0.2.7");
-        assert_eq!(key(&open, Presented::Missing, None), "anonymous");
+        assert_eq!(anon(Some("2001:db8:1:2:aaaa::1")), "ip:2001:db8:1:2::/64");
+        assert_eq!(anon(Some("2001:db8:1:2:bbbb::9")), "ip:2001:db8:1:2::/64");
+        assert_eq!(anon(Some("::ffff:192.0.2.7")), "ip:192.0.2.7");
+        assert_eq!(anon(None), "anonymous");
     }
 
     #[test]

@@ -2,8 +2,8 @@
 //! 1000 s) that nothing a test does comes back while it runs: a client past its burst
 //! of model fits or estimated frames gets 429 `rate_limited` with `Retry-After`, before
 //! its body is read and after its credential is checked; another client, the admin
-//! included, keeps its own allowance; without a token the client is its address, and a
-//! made-up token does not make a new one.
+//! included, keeps its own allowance; without a token (the open mode) the client is
+//! its address.
 
 use crate::common::{
     TestServer, expect_problem, formula_fist, formula_profile, formula_recording, unique,
@@ -183,10 +183,11 @@ async fn estimated_frames_are_counted_by_frame() {
     assert_eq!(estimate(None, 2).send().await.unwrap().status(), 200);
     // One frame left: two are refused, with the time the second comes back.
     expect_limited(estimate(None, 2).send().await.unwrap(), "estimated frames").await;
-    // A made-up token is not a client of its own in the open mode.
-    expect_limited(
+    // A made-up token is refused for what it is, and costs nothing.
+    expect_problem(
         estimate(Some("made-up"), 2).send().await.unwrap(),
-        "estimated frames",
+        403,
+        "forbidden",
     )
     .await;
     // More than the whole burst can never pass: 400, saying to send them in parts.

@@ -22,6 +22,7 @@ mod limits;
 mod measured_hand_size;
 mod openapi;
 mod postgres;
+mod principals;
 mod readme;
 mod reconnect;
 mod shared_db;
