@@ -29,8 +29,8 @@ info:
     - A calibration belongs to the principal that created it. Another client gets 404
       for it on every route (get, list, estimate, enrollment, stream, tickets, delete),
       as if it did not exist; the admin sees every calibration.
-    - Expensive work is limited per client (the client is its token when the server
-      accepts the token, else its address): model fits (creating a calibration,
+    - Expensive work is limited per principal (in the open mode, a client without a
+      token by its address): model fits (creating a calibration,
       enrolling trials, uploading or replacing a base person; 30 at once, then 1 per
       second, `--fit-rate`, `--fit-burst`) and frames estimated over REST (100,000 at
       once, then 10,000 per second, `--estimate-rate`, `--estimate-burst`). Past a limit
