@@ -27,7 +27,11 @@ pub fn app() -> &'static App {
         let dir = scratch_dir();
         std::fs::create_dir_all(&dir).expect("scratch folder");
         let url = format!("sqlite://{}", dir.join("fuzz.db").display());
-        let config = handfit::config::Config::new("127.0.0.1:0".parse().unwrap(), url, ADMIN);
+        let mut config = handfit::config::Config::new("127.0.0.1:0".parse().unwrap(), url, ADMIN);
+        // Every input is a request of one client: with the per-client limits on, all
+        // but the first 30 would be answered 429 before their bodies are read.
+        config.fit_limit = handfit::config::RateLimit::OFF;
+        config.estimate_limit = handfit::config::RateLimit::OFF;
         let state = runtime
             .block_on(handfit::state::AppState::open(config))
             .expect("state");
@@ -50,7 +54,11 @@ pub fn app() -> &'static App {
                 .expect("body");
             let v: serde_json::Value = serde_json::from_slice(&body).expect("JSON");
             let id = v["id"].as_str().expect("id");
-            state.service.prepared(id).await.expect("prepared")
+            state
+                .service
+                .prepared(&handfit::service::auth::Principal::anonymous(), id)
+                .await
+                .expect("prepared")
         });
         App {
             runtime,
