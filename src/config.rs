@@ -1,6 +1,6 @@
 //! Server configuration: every default, written once ([`defaults`]), the validated
-//! [`Config`] shared read-only by the server, rate limits ([`RateLimit`]) and browser
-//! origins in canonical form.
+//! [`Config`] shared read-only by the server, rate limits ([`RateLimit`]), browser
+//! origins in canonical form, and the certificate files of HTTPS ([`TlsFiles`]).
 use std::net::{Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
 use std::time::Duration;
@@ -71,6 +71,10 @@ pub mod defaults {
     /// again (those that have not been limited for a full refill), which bounds their
     /// memory by the clients of the last few minutes.
     pub const RATE_LIMIT_SWEEP: Duration = Duration::from_secs(60);
+    /// How often a server with `--tls-cert` looks at the certificate and key files'
+    /// modification times, and loads them again when either changed (SIGHUP loads
+    /// them at once).
+    pub const TLS_RELOAD_POLL: Duration = Duration::from_secs(2);
 }
 
 /// A rate limit: `burst` at once, then `per_second` (a token bucket; the rule is
@@ -126,6 +130,41 @@ impl std::fmt::Display for RateLimit {
             write!(f, "{} per second (burst {})", self.per_second, self.burst)
         } else {
             f.write_str("no limit")
+        }
+    }
+}
+
+/// The PEM files of `--tls-cert` and `--tls-key`: with them the server speaks HTTPS
+/// and `wss://` only (`crate::tls`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TlsFiles {
+    /// The certificate chain, the server's own certificate first.
+    pub cert: PathBuf,
+    /// Its private key (PKCS#8, PKCS#1 or SEC1).
+    pub key: PathBuf,
+}
+
+impl TlsFiles {
+    /// Both files or neither (an empty path counts as not given, as an environment
+    /// variable set to nothing does); one alone is refused, naming the other.
+    pub fn from_parts(
+        cert: Option<PathBuf>,
+        key: Option<PathBuf>,
+    ) -> Result<Option<TlsFiles>, ConfigError> {
+        let given = |p: Option<PathBuf>| p.filter(|p| !p.as_os_str().is_empty());
+        const CERT: &str = "--tls-cert (HANDFIT_TLS_CERT)";
+        const KEY: &str = "--tls-key (HANDFIT_TLS_KEY)";
+        match (given(cert), given(key)) {
+            (Some(cert), Some(key)) => Ok(Some(TlsFiles { cert, key })),
+            (None, None) => Ok(None),
+            (Some(_), None) => Err(ConfigError::TlsHalf {
+                given: CERT,
+                missing: KEY,
+            }),
+            (None, Some(_)) => Err(ConfigError::TlsHalf {
+                given: KEY,
+                missing: CERT,
+            }),
         }
     }
 }
@@ -198,6 +237,8 @@ pub struct Config {
     /// Messages per stream (the stream is closed with 4029 past it).
     pub ws_frame_limit: RateLimit,
     pub log_format: LogFormat,
+    /// HTTPS with this certificate and key; plain HTTP when `None`.
+    pub tls: Option<TlsFiles>,
 }
 
 /// A setting the server cannot honour.
@@ -241,6 +282,13 @@ pub enum ConfigError {
     BadRate(&'static str),
     #[error("{0} must be at least 1")]
     NoBurst(&'static str),
+    #[error(
+        "{given} is set but {missing} is not: HTTPS needs both the certificate and its key (or neither, for plain HTTP)"
+    )]
+    TlsHalf {
+        given: &'static str,
+        missing: &'static str,
+    },
 }
 
 impl Config {
@@ -274,6 +322,7 @@ impl Config {
             estimate_limit: RateLimit::new(defaults::ESTIMATE_RATE, defaults::ESTIMATE_BURST),
             ws_frame_limit: RateLimit::new(defaults::WS_MAX_FRAME_RATE, defaults::WS_FRAME_BURST),
             log_format: LogFormat::Text,
+            tls: None,
         }
     }
 
@@ -472,6 +521,32 @@ mod tests {
         for bad in ["localhost", "localhost:99999", "example.com:80", "8080", ""] {
             assert_eq!(parse_addr(bad), Err(ConfigError::BadAddr), "{bad}");
         }
+    }
+
+    #[test]
+    fn tls_needs_both_files_or_neither() {
+        let p = |s: &str| Some(PathBuf::from(s));
+        assert_eq!(
+            TlsFiles::from_parts(p("c.pem"), p("k.pem")),
+            Ok(Some(TlsFiles {
+                cert: "c.pem".into(),
+                key: "k.pem".into()
+            }))
+        );
+        assert_eq!(TlsFiles::from_parts(None, None), Ok(None));
+        assert_eq!(TlsFiles::from_parts(p(""), p("")), Ok(None));
+        let only_cert = TlsFiles::from_parts(p("c.pem"), p("")).unwrap_err();
+        assert_eq!(
+            only_cert.to_string(),
+            "--tls-cert (HANDFIT_TLS_CERT) is set but --tls-key (HANDFIT_TLS_KEY) is not: HTTPS needs both the certificate and its key (or neither, for plain HTTP)"
+        );
+        let only_key = TlsFiles::from_parts(None, p("k.pem")).unwrap_err();
+        assert!(
+            only_key.to_string().starts_with(
+                "--tls-key (HANDFIT_TLS_KEY) is set but --tls-cert (HANDFIT_TLS_CERT) is not"
+            ),
+            "{only_key}"
+        );
     }
 
     #[test]
