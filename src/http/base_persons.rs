@@ -3,6 +3,7 @@
 //! the service's.
 use super::error::ApiError;
 use super::extract::{Json, JsonResponse, KeyedJson, Query, answer, answered};
+use super::limits::Fit;
 use super::{Admin, Client, no_content};
 use crate::estimation::{BasePerson, CovarianceTest, FitDiagnostics, Recording};
 use crate::service::base_persons::{BasePersonInput, HAND_SIZE_MODEL};
@@ -70,7 +71,7 @@ fn out(row: &BasePersonRow) -> JsonResponse {
 
 pub async fn create(
     State(state): State<AppState>,
-    Admin(caller): Admin,
+    Fit(Admin(caller)): Fit<Admin>,
     KeyedJson { body, keyed }: KeyedJson<BasePersonBody>,
 ) -> Result<JsonResponse, ApiError> {
     let render = |row: &BasePersonRow| {
@@ -94,7 +95,7 @@ pub async fn create(
 
 pub async fn replace(
     State(state): State<AppState>,
-    Admin(caller): Admin,
+    Fit(Admin(caller)): Fit<Admin>,
     Path(id): Path<String>,
     KeyedJson { body, keyed }: KeyedJson<BasePersonBody>,
 ) -> Result<JsonResponse, ApiError> {

@@ -3,6 +3,7 @@
 //! only; the rules are the service's.
 use super::error::ApiError;
 use super::extract::{Json, JsonResponse, KeyedJson, Query, answer, answered};
+use super::limits::Fit;
 use super::{Client, no_content};
 use crate::estimation::enrollment::EnrollmentSummary;
 use crate::estimation::hand_joints::{Handedness, Splay};
@@ -15,6 +16,7 @@ use crate::service::calibrations::{
 };
 use crate::service::enrollment::TrialInput;
 use crate::service::idempotency::{Answer, Keyed};
+use crate::service::limits::client_key;
 use crate::service::output::{ClampedList, Output, Shaped};
 use crate::state::AppState;
 use crate::store::{CalibrationMode, CalibrationRow, UsedBasePerson};
@@ -160,7 +162,7 @@ fn fields(row: &CalibrationRow) -> CalibrationOut<'_> {
 
 pub async fn create(
     State(state): State<AppState>,
-    Client(caller): Client,
+    Fit(Client(caller)): Fit<Client>,
     KeyedJson { body, keyed }: KeyedJson<CalibrationBody>,
 ) -> Result<JsonResponse, ApiError> {
     let render = |row: &CalibrationRow| Answer {
@@ -188,7 +190,7 @@ pub async fn create(
 /// per motion it holds.
 pub async fn enroll(
     State(state): State<AppState>,
-    Client(caller): Client,
+    Fit(Client(caller)): Fit<Client>,
     Path(id): Path<String>,
     KeyedJson { body, keyed }: KeyedJson<EnrollmentBody>,
 ) -> Result<JsonResponse, ApiError> {
@@ -330,6 +332,11 @@ pub async fn estimate(
     Path(id): Path<String>,
     Json(body): Json<EstimateBody>,
 ) -> Result<JsonResponse, ApiError> {
+    // Counted by frame: known only now that the body is parsed.
+    state
+        .service
+        .limits
+        .estimate(&client_key(&caller), body.frames.len())?;
     let choice = EstimatorChoice {
         estimator: body.estimator,
         object: body.object,

@@ -12,11 +12,13 @@ mod calibrations;
 mod clients;
 mod error;
 pub mod extract;
+mod limits;
 mod ops;
 mod sessions;
 
 pub use auth::{Admin, Client};
 pub use error::{Answered, ApiError, PROBLEM_JSON};
+pub use limits::rate_limited_routes;
 
 use crate::problem::ProblemCode;
 use crate::state::AppState;

@@ -19,6 +19,7 @@ mod full_path;
 mod hand_joints;
 mod idempotency;
 mod joints_path;
+mod limits;
 mod measured_hand_size;
 mod openapi;
 mod postgres;

@@ -1,0 +1,58 @@
+//! The REST side of the rate limits (the rule is the service's,
+//! [`crate::service::limits`]): the extractor that takes one model fit from the
+//! caller's allowance after its credential is checked and before its body is read
+//! ([`Fit`]). Estimate batches are counted by frame, so their handler takes them once
+//! the body is parsed. Every route that can answer 429 is in [`rate_limited_routes`],
+//! which the OpenAPI check reads.
+use super::error::ApiError;
+use super::{Admin, Client};
+use crate::service::auth::Caller;
+use crate::service::limits::client_key;
+use crate::state::AppState;
+use axum::extract::FromRequestParts;
+use axum::http::{Method, request::Parts};
+
+/// A credential's extractor, and the caller it found.
+pub trait Credential {
+    fn caller(&self) -> &Caller;
+}
+
+impl Credential for Admin {
+    fn caller(&self) -> &Caller {
+        &self.0
+    }
+}
+
+impl Credential for Client {
+    fn caller(&self) -> &Caller {
+        &self.0
+    }
+}
+
+/// Extractor: the credential `A` (`Admin`, `Client`), then one model fit taken from
+/// its caller's allowance, or 429 before the body is read. A request whose credential
+/// is refused is answered 401/403 and costs nothing.
+pub struct Fit<A>(pub A);
+
+impl<A> FromRequestParts<AppState> for Fit<A>
+where
+    A: Credential + FromRequestParts<AppState, Rejection = ApiError> + Send,
+{
+    type Rejection = ApiError;
+    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
+        let credential = A::from_request_parts(parts, state).await?;
+        state.service.limits.fit(&client_key(credential.caller()))?;
+        Ok(Fit(credential))
+    }
+}
+
+/// The routes that can answer 429 `rate_limited`.
+pub fn rate_limited_routes() -> Vec<(Method, &'static str)> {
+    vec![
+        (Method::POST, "/v1/base-persons"),
+        (Method::PUT, "/v1/base-persons/{id}"),
+        (Method::POST, "/v1/calibrations"),
+        (Method::POST, "/v1/calibrations/{id}/enrollment"),
+        (Method::POST, "/v1/calibrations/{id}/estimate"),
+    ]
+}
