@@ -10,12 +10,11 @@
 //! the answers stopped ([`crate::client::reconnect`]), and they do not fail the run.
 use super::CliError;
 use crate::client::reconnect::{self, Interruption, Summary};
-use crate::client::{self, ClientStream, Endpoint};
+use crate::client::{self, Answer, ClientStream, Endpoint, close_text};
 use crate::sim::{CANDIDATE_2, SimPerson};
 use crate::ws::protocol;
 use futures_util::{SinkExt, StreamExt};
-use serde::{Deserialize, Serialize};
-use std::borrow::Cow;
+use serde::Serialize;
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::time::{Instant, MissedTickBehavior};
@@ -100,17 +99,6 @@ struct SessionStats {
     broken: Option<String>,
     /// With `--reconnect`: every drop and what followed.
     interruptions: Vec<Interruption>,
-}
-
-/// The server's answer as far as the load tool reads it (angles and ratios skipped).
-#[derive(Deserialize)]
-struct Answer<'a> {
-    #[serde(rename = "type", borrow, default)]
-    kind: Option<Cow<'a, str>>,
-    seq: Option<u64>,
-    t: Option<u64>,
-    #[serde(borrow, default)]
-    detail: Option<Cow<'a, str>>,
 }
 
 pub async fn run(args: LoadArgs) -> Result<(), CliError> {
@@ -255,18 +243,6 @@ async fn open_all(
         out.push(r??);
     }
     Ok(out)
-}
-
-/// A close frame as a short text.
-fn close_text(f: &Option<tokio_tungstenite::tungstenite::protocol::CloseFrame>) -> String {
-    match f {
-        Some(f) => format!(
-            "the server closed the session: {} {}",
-            u16::from(f.code),
-            f.reason
-        ),
-        None => "the server closed the session without a code".into(),
-    }
 }
 
 /// What one event of a session's loop led to.

@@ -1,6 +1,7 @@
 //! The commands of the `handfit` binary: `serve` and `profiles`, and with the `tools`
 //! feature (on by default) the client and evaluation tools `eval`, `replay`, `load`,
-//! and `bridge` (a real glove to a server).
+//! `soak` (a long run that watches the server stay flat) and `bridge` (a real glove to
+//! a server).
 
 #[cfg(feature = "tools")]
 pub mod bridge;
@@ -12,6 +13,8 @@ pub mod profiles;
 #[cfg(feature = "tools")]
 pub mod replay;
 pub mod serve;
+#[cfg(feature = "tools")]
+pub mod soak;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -43,6 +46,10 @@ pub enum Command {
     /// Open many concurrent streaming sessions and report throughput and latency.
     #[cfg(feature = "tools")]
     Load(load::LoadArgs),
+    /// Run a realistic mix (sessions, calibrations, erasures, principals) for a long
+    /// time and check that the server's memory, open files and database stay flat.
+    #[cfg(feature = "tools")]
+    Soak(Box<soak::SoakArgs>),
     /// Connect a glove on a serial port to a server: guided calibration, streaming,
     /// OSC for VR apps, JSON lines, force feedback.
     #[cfg(feature = "tools")]
@@ -61,6 +68,8 @@ pub fn main() -> ExitCode {
         Command::Replay(args) => runtime().and_then(|rt| rt.block_on(replay::run(args))),
         #[cfg(feature = "tools")]
         Command::Load(args) => runtime().and_then(|rt| rt.block_on(load::run(args))),
+        #[cfg(feature = "tools")]
+        Command::Soak(args) => runtime().and_then(|rt| rt.block_on(soak::run(*args))),
         #[cfg(feature = "tools")]
         Command::Bridge(args) => runtime().and_then(|rt| rt.block_on(bridge::run(*args))),
         Command::Profiles(args) => profiles::run(args),

@@ -1,12 +1,13 @@
-//! The client side of the tools (`handfit replay`, `handfit load`), apart from the
-//! server: URLs, connecting a stream, and the few REST calls the tools make (create
-//! and delete a calibration, read metrics), and reopening a stream that dropped
-//! ([`reconnect`]). Built with the `tools` feature.
+//! The client side of the tools (`handfit replay`, `load`, `soak`), apart from the
+//! server: URLs, connecting a stream, reading its answers and close frames, the REST
+//! calls the tools make (calibrations, principals, user erasure, metrics), and
+//! reopening a stream that dropped ([`reconnect`]). Built with the `tools` feature.
 pub mod reconnect;
 
 use crate::estimation::Sensors;
 use crate::store::CalibrationMode;
 use serde::Deserialize;
+use std::borrow::Cow;
 use tokio::net::TcpStream;
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 use tokio_tungstenite::tungstenite::protocol::WebSocketConfig;
@@ -48,6 +49,18 @@ pub enum ClientError {
     },
     #[error("{0}")]
     Other(String),
+}
+
+impl ClientError {
+    /// The HTTP status of an error answer (to a request or to a stream's upgrade).
+    pub fn status(&self) -> Option<u16> {
+        match self {
+            ClientError::Status { status, .. } | ClientError::Refused { status, .. } => {
+                Some(*status)
+            }
+            _ => None,
+        }
+    }
 }
 
 /// The server's base as `http://HOST:PORT` and `ws://HOST:PORT`, from either form.
@@ -185,6 +198,28 @@ impl Endpoint {
             .map_err(|e| ClientError::Other(format!("{what}: unexpected answer: {e}")))
     }
 
+    /// `method path` with an optional JSON body; the answer's JSON, `Null` for an empty
+    /// answer (204). `what` says what was being done, in errors.
+    pub async fn send_json(
+        &self,
+        client: &reqwest::Client,
+        method: reqwest::Method,
+        path: &str,
+        body: Option<&serde_json::Value>,
+        what: &str,
+    ) -> Result<serde_json::Value, ClientError> {
+        let mut request = self.request(client, method, path);
+        if let Some(body) = body {
+            request = request.json(body);
+        }
+        let text = self.call(what, request).await?;
+        if text.trim().is_empty() {
+            return Ok(serde_json::Value::Null);
+        }
+        serde_json::from_str(&text)
+            .map_err(|e| ClientError::Other(format!("{what}: unexpected answer: {e}")))
+    }
+
     /// `POST /v1/calibrations/{id}/enrollment`: the calibration as it is after.
     pub async fn enroll_calibration(
         &self,
@@ -305,6 +340,30 @@ impl SimulatedMode {
 pub fn calibration_body(user: &str, fist: &[Sensors], mode: SimulatedMode) -> serde_json::Value {
     let fist: Vec<[f64; 5]> = fist.iter().map(|s| (*s).into()).collect();
     serde_json::json!({ "user": user, "fist": fist, "mode": mode.mode() })
+}
+
+/// A stream's answer as far as the tools read it (angles and ratios skipped): an
+/// estimate has no `type`, an error frame has `type` and `detail`.
+#[derive(Deserialize)]
+pub struct Answer<'a> {
+    #[serde(rename = "type", borrow, default)]
+    pub kind: Option<Cow<'a, str>>,
+    pub seq: Option<u64>,
+    pub t: Option<u64>,
+    #[serde(borrow, default)]
+    pub detail: Option<Cow<'a, str>>,
+}
+
+/// A close frame as a short text.
+pub fn close_text(f: &Option<tokio_tungstenite::tungstenite::protocol::CloseFrame>) -> String {
+    match f {
+        Some(f) => format!(
+            "the server closed the session: {} {}",
+            u16::from(f.code),
+            f.reason
+        ),
+        None => "the server closed the session without a code".into(),
+    }
 }
 
 /// The close frame the tools end a finished session with (1000, normal), so the

@@ -26,6 +26,8 @@ mod readme;
 mod reconnect;
 mod shared_db;
 mod sim;
+#[cfg(feature = "tools")]
+mod soak;
 mod startup;
 mod store;
 mod ws;

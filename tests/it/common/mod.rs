@@ -145,6 +145,11 @@ impl TestServer {
         server
     }
 
+    /// The process id of a server of our own.
+    pub fn pid(&self) -> Option<u32> {
+        self.child.as_ref().map(|c| c.id())
+    }
+
     /// The database file of a server of our own.
     pub fn database_path(&self) -> PathBuf {
         self.database.clone().expect("local server")
