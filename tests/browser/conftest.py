@@ -115,6 +115,9 @@ def own_server(*args):
             "--addr", f"127.0.0.1:{port}",
             "--database-url", f"sqlite://{scratch / 'handfit.db'}",
             "--admin-token", ADMIN_TOKEN,
+            # One client driving the panel at machine speed: the per-client rate
+            # limits (checked by tests/it/limits.rs) are off.
+            "--fit-rate", "0", "--estimate-rate", "0",
             *(a.replace("{own}", own) for a in args),
         ],
         stdout=subprocess.PIPE, stderr=log, text=True, cwd=scratch,

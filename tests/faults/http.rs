@@ -144,7 +144,7 @@ fn assert_request_timeout(what: &str, e: &Ended, says: &str) {
 /// deadline.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn stalled_and_trickled_bodies_are_answered_408_and_closed() {
-    let server = TestServer::start_with(
+    let server = crate::start_unlimited(
         &["--no-default-profiles", "--body-read-timeout", "12s"],
         &[],
     );
@@ -220,7 +220,7 @@ async fn stalled_and_trickled_bodies_are_answered_408_and_closed() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bodies_past_the_inflight_budget_get_503_and_memory_comes_back() {
     let server =
-        TestServer::start_with(&["--no-default-profiles", "--body-read-timeout", "6s"], &[]);
+        crate::start_unlimited(&["--no-default-profiles", "--body-read-timeout", "6s"], &[]);
     let addr = host(&server);
     // One body through first, so buffers that live for the whole run are counted in
     // the baseline.
@@ -307,7 +307,7 @@ async fn bodies_past_the_inflight_budget_get_503_and_memory_comes_back() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_body_past_the_inflight_budget_is_answered_503_with_retry_after() {
     let mib = 1024 * 1024;
-    let server = TestServer::start_with(
+    let server = crate::start_unlimited(
         &[
             "--no-default-profiles",
             "--body-limit",
@@ -410,7 +410,7 @@ async fn upgraded(server: &TestServer, id: &str) -> TcpStream {
 /// their places freed.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn stalled_websocket_upgrades_are_closed() {
-    let server = TestServer::start_with(
+    let server = crate::start_unlimited(
         &[
             "--no-default-profiles",
             "--ws-idle-timeout",
@@ -510,7 +510,7 @@ async fn stalled_websocket_upgrades_are_closed() {
 /// before its record is written), and all 100 records are written after.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn hundred_back_to_back_reconnects_with_max_sessions_5_are_all_admitted() {
-    let server = TestServer::start_with(&["--no-default-profiles", "--max-sessions", "5"], &[]);
+    let server = crate::start_unlimited(&["--no-default-profiles", "--max-sessions", "5"], &[]);
     let id = calibration(&server).await;
     let url = server.ws_url(&format!("/v1/calibrations/{id}/stream"));
     let started = Instant::now();
@@ -588,7 +588,7 @@ async fn hundred_back_to_back_reconnects_with_max_sessions_5_are_all_admitted() 
 /// closed; a head just under the limit is served.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn oversized_heads_are_answered_431_and_closed() {
-    let server = TestServer::start_with(&["--no-default-profiles"], &[]);
+    let server = crate::start_unlimited(&["--no-default-profiles"], &[]);
     let send = |head: String| {
         let addr = host(&server);
         async move {

@@ -14,3 +14,12 @@ mod common;
 
 mod http;
 mod store;
+
+/// A server of our own for a fault case, with the per-client rate limits off: each case
+/// is one client writing as fast as it can, and what it checks is the faults' effect,
+/// not the limits' (tests/it/limits.rs checks those).
+pub fn start_unlimited(args: &[&str], envs: &[(&str, &str)]) -> common::TestServer {
+    let mut envs = envs.to_vec();
+    envs.extend([("HANDFIT_FIT_RATE", "0"), ("HANDFIT_ESTIMATE_RATE", "0")]);
+    common::TestServer::start_with(args, &envs)
+}

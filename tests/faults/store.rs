@@ -238,7 +238,7 @@ async fn a_full_disk_answers_503_until_space_is_freed_then_writes_recover() {
         let disk = Tmpfs::mount("512k");
         let file = disk.path().join("t.db");
         let url = sqlite_url(&file);
-        let s = TestServer::start_with(&["--no-default-profiles", "--database-url", &url], &[]);
+        let s = crate::start_unlimited(&["--no-default-profiles", "--database-url", &url], &[]);
         let c = client();
         id_of(add_profile(&c, &s, "a", 16.0).await).await;
         id_of(add_profile(&c, &s, "b", 20.0).await).await;
@@ -311,7 +311,7 @@ async fn a_full_disk_answers_503_until_space_is_freed_then_writes_recover() {
 #[tokio::test]
 async fn a_write_lock_held_past_the_busy_timeout_answers_503_and_writes_resume() {
     bounded(Duration::from_secs(120), async {
-        let s = TestServer::start_with(&["--no-default-profiles"], &[]);
+        let s = crate::start_unlimited(&["--no-default-profiles"], &[]);
         let c = client();
         id_of(add_profile(&c, &s, "a", 16.0).await).await;
         id_of(add_profile(&c, &s, "b", 20.0).await).await;
@@ -371,7 +371,7 @@ async fn a_write_lock_held_past_the_busy_timeout_answers_503_and_writes_resume()
 #[tokio::test]
 async fn a_database_file_removed_under_the_server_refuses_writes_until_it_is_back() {
     bounded(Duration::from_secs(60), async {
-        let mut s = TestServer::start_with(&["--no-default-profiles"], &[]);
+        let mut s = crate::start_unlimited(&["--no-default-profiles"], &[]);
         let c = client();
         let a = id_of(add_profile(&c, &s, "a", 16.0).await).await;
         let file = s.database_path();
@@ -744,7 +744,7 @@ async fn sigkill_cycles(mut s: TestServer, db: Database) {
 #[tokio::test]
 async fn sigkill_during_concurrent_writes_again_and_again_loses_nothing_on_sqlite() {
     bounded(Duration::from_secs(240), async {
-        let s = TestServer::start_with(&["--no-default-profiles"], &[]);
+        let s = crate::start_unlimited(&["--no-default-profiles"], &[]);
         let file = s.database_path();
         sigkill_cycles(s, Database::Sqlite(file)).await;
     })
@@ -756,7 +756,7 @@ async fn sigkill_during_concurrent_writes_again_and_again_loses_nothing_on_postg
     bounded(Duration::from_secs(240), async {
         let server = pg::server().expect("the fault suite needs PostgreSQL");
         let url = server.fresh_database().await;
-        let s = TestServer::start_with(&["--no-default-profiles", "--database-url", &url], &[]);
+        let s = crate::start_unlimited(&["--no-default-profiles", "--database-url", &url], &[]);
         sigkill_cycles(s, Database::Postgres(url)).await;
     })
     .await;
@@ -876,7 +876,7 @@ async fn postgres_killed_and_restarted_under_writes_the_server_recovers_by_itsel
     bounded(Duration::from_secs(240), async {
         let cluster = pg::Cluster::start().expect("the fault suite needs PostgreSQL");
         let url = create_database(&cluster, "killed").await;
-        let s = TestServer::start_with(&["--no-default-profiles", "--database-url", &url], &[]);
+        let s = crate::start_unlimited(&["--no-default-profiles", "--database-url", &url], &[]);
         let c = client();
         id_of(add_profile(&c, &s, "a", 16.0).await).await;
         id_of(add_profile(&c, &s, "b", 20.0).await).await;
@@ -1010,7 +1010,7 @@ async fn postgres_cut_off_from_the_server_answers_503_in_time_and_recovers_when_
         create_database(&cluster, "cut").await;
         let relay = Relay::start(cluster.port);
         let url = format!("postgres://postgres@127.0.0.1:{}/cut", relay.port);
-        let s = TestServer::start_with(&["--no-default-profiles", "--database-url", &url], &[]);
+        let s = crate::start_unlimited(&["--no-default-profiles", "--database-url", &url], &[]);
         let c = client();
         id_of(add_profile(&c, &s, "a", 16.0).await).await;
         id_of(add_profile(&c, &s, "b", 20.0).await).await;
