@@ -1146,10 +1146,10 @@ paths:
         '409': { $ref: '#/components/responses/Conflict' }
         '503': { $ref: '#/components/responses/Busy' }
         '422': { $ref: '#/components/responses/Unprocessable' }
-  /v1/clients/{id}/tokens/{token}:
+  /v1/clients/{id}/tokens/{token_id}:
     parameters:
       - { $ref: '#/components/parameters/Id' }
-      - { name: token, in: path, required: true, schema: { type: string }, description: The token's id (not its text). }
+      - { name: token_id, in: path, required: true, schema: { type: string }, description: The token's id (`id` in the answer that drew it; not its text). }
     delete:
       tags: [clients]
       summary: Revoke a token.

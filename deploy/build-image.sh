@@ -24,14 +24,21 @@ stage=$(mktemp -d)
 trap 'rm -rf "$stage"' EXIT
 mkdir "$stage/prebuilt"
 cp "$binary" "$stage/prebuilt/handfit"
-excludes=(--exclude=./.git --exclude=./target --exclude=./prebuilt)
+# Left out too: what the image never takes (docs/ is in .dockerignore) and what test
+# suites running beside this one write into the checkout (screenshots under docs/,
+# pytest's and hypothesis's caches): a file changing while tar reads it fails the build.
+excludes=(--exclude=./.git --exclude=./target --exclude=./prebuilt --exclude=./docs
+  --exclude=./.hypothesis --exclude=.pytest_cache --exclude=__pycache__)
 if [ -n "${CARGO_TARGET_DIR:-}" ]; then
   case $(realpath -m "$CARGO_TARGET_DIR") in
     "$repo"/*) excludes+=("--exclude=./$(realpath -m --relative-to="$repo" "$CARGO_TARGET_DIR")") ;;
   esac
 fi
 start=$SECONDS
-tar -c "${excludes[@]}" -C "$repo" . -C "$stage" prebuilt |
+# GNU tar exits 1 when a file or folder changed while it read it: with the volatile
+# paths left out, that can only be a folder's listing (a cache made in the checkout's
+# root), which the image does not take; 2 and above are real failures.
+{ tar -c --warning=no-file-changed "${excludes[@]}" -C "$repo" . -C "$stage" prebuilt || [ $? -eq 1 ]; } |
   docker build -q -t "$tag" \
     --build-arg RUST_IMAGE="$base" --build-arg RUNTIME_IMAGE="$base" \
     --build-arg HANDFIT_BINARY=prebuilt - >/dev/null

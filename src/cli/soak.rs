@@ -1025,7 +1025,7 @@ async fn principal_churn(sh: Arc<Shared>, mut rng: StdRng) {
     }
 }
 
-/// `DELETE /v1/clients/{id}/tokens/{token}`, marked first.
+/// `DELETE /v1/clients/{id}/tokens/{token_id}`, marked first.
 async fn revoke(sh: &Shared, client_id: &str, token_id: &str) {
     if sh.deleted_clients.lock().unwrap().contains(client_id) {
         return;
@@ -1043,7 +1043,7 @@ async fn revoke(sh: &Shared, client_id: &str, token_id: &str) {
             &sh.admin,
             Method::DELETE,
             &path,
-            "/v1/clients/{id}/tokens/{token}",
+            "/v1/clients/{id}/tokens/{token_id}",
             None,
             gone,
         )

@@ -90,7 +90,7 @@ pub async fn draw_token(
     Ok(answered(outcome, render))
 }
 
-/// `DELETE /v1/clients/{id}/tokens/{token}`: revokes the token.
+/// `DELETE /v1/clients/{id}/tokens/{token_id}`: revokes the token.
 pub async fn revoke_token(
     State(state): State<AppState>,
     Admin(caller): Admin,

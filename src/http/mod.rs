@@ -147,7 +147,7 @@ fn route_table() -> Vec<RouteDef> {
         route(Method::POST, "/v1/clients/{id}/tokens", clients::draw_token),
         route(
             Method::DELETE,
-            "/v1/clients/{id}/tokens/{token}",
+            "/v1/clients/{id}/tokens/{token_id}",
             clients::revoke_token,
         ),
         route_with_query(Method::GET, "/v1/audit", clients::audit),

@@ -901,8 +901,9 @@ def test_clients_a_token_is_shown_once_works_and_is_refused_once_revoked(server,
         assert server.call("GET", "/v1/calibrations", token=second)[0] == 200, "cancel keeps it"
         client_row(driver, client["id"]).find_element(By.XPATH, ".//button[text()='Delete']").click()
         confirm_dialog(driver, "Delete")
-        wait(driver, lambda d: "deleted" in client_row(d, client["id"]).text and not client_row(d, client["id"]).find_elements(By.TAG_NAME, "button"), what="the client marked deleted")
-        assert "deleted_at" in server.ok("GET", f"/v1/clients/{client['id']}")
+        # A deleted client is gone from the list, and from the API (404).
+        wait(driver, lambda d: not d.find_elements(By.CSS_SELECTOR, f'tr[data-id="{client["id"]}"]'), what="the client gone from the list")
+        assert server.call("GET", f"/v1/clients/{client['id']}")[0] == 404
         assert server.call("GET", "/v1/calibrations", token=second)[0] == 403
     finally:
         delete_clients(server, created)
