@@ -245,6 +245,7 @@ impl Service {
                 }),
                 Some(_) => {
                     self.sessions.close_for_tokens(&[token_id.to_string()]);
+                    self.look_again().await;
                     tracing::info!(client = client_id, token = token_id, "token revoked");
                     Ok(())
                 }
@@ -273,11 +274,22 @@ impl Service {
                 _ => return Err(unknown_client(id)),
             }
             self.sessions.close_for_tokens(&tokens);
+            self.look_again().await;
             tracing::info!(id, "client deleted");
             Ok(())
         }
         .await;
         self.refused(&entry, result).await
+    }
+
+    /// Polls at once after a revocation here, so this server knows now whether any
+    /// live stored token is left (the open mode comes back with the last one) rather
+    /// than at its next poll; revocations made elsewhere that the poll finds are closed
+    /// here too. A failed poll is left to the next one.
+    async fn look_again(&self) {
+        if let Ok(revoked) = self.access.poll().await {
+            self.sessions.close_for_tokens(&revoked);
+        }
     }
 
     /// Starts the task that polls for revocations made on any server and closes their
