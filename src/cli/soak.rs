@@ -438,7 +438,7 @@ pub struct Sample {
 #[derive(Debug, Clone, Serialize)]
 pub struct Verdict {
     pub rule: &'static str,
-    /// False with fewer than [`MIN_JUDGED_SAMPLES`] samples: then `flat` is `null`.
+    /// False with fewer than `MIN_JUDGED_SAMPLES` samples: then `flat` is `null`.
     pub judged: bool,
     pub flat: Option<bool>,
     /// Medians of the second and of the last third of the samples.
@@ -491,7 +491,7 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
 }
 
 /// The flatness verdict. Decision (the task leaves the rule open; this is it, as
-/// [`RULE`] says in the report): the first third of the samples is the warm-up (pools
+/// `RULE` says in the report): the first third of the samples is the warm-up (pools
 /// filling, caches, the database reaching its retention); the median of the second
 /// third is the baseline and the median of the last third the end, medians so that the
 /// moment a sample falls in the sessions' churn does not count. Growth is end minus

@@ -1,6 +1,6 @@
 //! The audit log: who did what to which object, when, from where, and the outcome.
 //! An entry of a change is written by the change's own write, in its transaction
-//! ([`Audit::write_in`]), so a change that did not commit has no entry and every
+//! (`Audit::write_in`), so a change that did not commit has no entry and every
 //! committed change has one; an entry of a refusal is a write of its own
 //! ([`Store::audit_refusal`]). Entries are pruned to their own [`Retention`] with the
 //! session records.

@@ -1,6 +1,6 @@
 //! Stored answers of writes sent with an `Idempotency-Key` (what is stored, and why so,
 //! is in SQLite's migration 0007). A write that carries one inserts its sealed answer
-//! in its own transaction ([`Sealed::write_in`]): if another write with the same key
+//! in its own transaction (`Sealed::write_in`): if another write with the same key
 //! committed first, the insert finds it and the whole write is rolled back as
 //! [`StoreError::KeyTaken`], so there is one stored object per key whatever races.
 //! Expired answers are pruned with the session records.
