@@ -17,7 +17,7 @@ ARG HANDFIT_BINARY=build
 WORKDIR /src
 # `prebuil[t]` matches nothing in a plain checkout; with HANDFIT_BINARY=prebuilt the
 # context has prebuilt/handfit, which lands at /src/handfit.
-COPY Cargo.toml Cargo.lock prebuil[t] ./
+COPY Cargo.toml Cargo.lock build.rs prebuil[t] ./
 COPY src src
 COPY migrations migrations
 COPY benches benches

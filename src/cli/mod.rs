@@ -1,10 +1,12 @@
 //! The commands of the `handfit` binary: `serve` and `profiles`, and with the `tools`
 //! feature (on by default) the client and evaluation tools `eval`, `replay`, `load`,
-//! `soak` (a long run that watches the server stay flat) and `bridge` (a real glove to
-//! a server).
+//! `soak` (a long run that watches the server stay flat), `bridge` (a real glove to a
+//! server) and `cert` (a certificate to try TLS with).
 
 #[cfg(feature = "tools")]
 pub mod bridge;
+#[cfg(feature = "tools")]
+pub mod cert;
 #[cfg(feature = "tools")]
 pub mod eval;
 #[cfg(feature = "tools")]
@@ -54,6 +56,10 @@ pub enum Command {
     /// OSC for VR apps, JSON lines, force feedback.
     #[cfg(feature = "tools")]
     Bridge(Box<bridge::BridgeArgs>),
+    /// Make a CA of its own and a server certificate signed by it, for trying HTTPS
+    /// and wss:// on a laptop or a LAN.
+    #[cfg(feature = "tools")]
+    Cert(cert::CertArgs),
     /// Regenerate the synthetic base persons in `profiles/`.
     Profiles(profiles::ProfilesArgs),
 }
@@ -72,6 +78,8 @@ pub fn main() -> ExitCode {
         Command::Soak(args) => runtime().and_then(|rt| rt.block_on(soak::run(*args))),
         #[cfg(feature = "tools")]
         Command::Bridge(args) => runtime().and_then(|rt| rt.block_on(bridge::run(*args))),
+        #[cfg(feature = "tools")]
+        Command::Cert(args) => cert::run(args),
         Command::Profiles(args) => profiles::run(args),
     };
     match result {

@@ -7,6 +7,11 @@ use super::idempotency::{Answering, answer_in};
 use super::{Lock, Store, StoreError};
 use crate::clock::now_rfc3339;
 
+/// Whether any stored token is live, asked by every server at each poll (the open mode
+/// is "no configured client token and no live stored one"); migration 0008's partial
+/// index answers it without reading the revoked tokens kept for the audit.
+const ANY_LIVE_TOKEN: &str = "SELECT id FROM client_tokens WHERE revoked_at IS NULL LIMIT 1";
+
 /// What a principal may do: everything, or a client's own objects.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -367,11 +372,7 @@ impl Store {
             } else {
                 Vec::new()
             };
-            let any_live_token = c
-                .query("SELECT id FROM client_tokens WHERE revoked_at IS NULL LIMIT 1")
-                .fetch_optional()
-                .await?
-                .is_some();
+            let any_live_token = c.query(ANY_LIVE_TOKEN).fetch_optional().await?.is_some();
             Ok(Revocations {
                 seq,
                 token_ids,
@@ -379,5 +380,31 @@ impl Store {
             })
         })
         .await
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[tokio::test]
+    async fn the_live_token_poll_reads_the_partial_index_not_the_revocations() {
+        let db = sqlx::sqlite::SqlitePoolOptions::new()
+            .max_connections(1)
+            .connect("sqlite::memory:")
+            .await
+            .unwrap();
+        super::super::sqlite::MIGRATOR.run(&db).await.unwrap();
+        use sqlx::Row;
+        let plan: Vec<String> =
+            sqlx::query(&format!("EXPLAIN QUERY PLAN {}", super::ANY_LIVE_TOKEN))
+                .fetch_all(&db)
+                .await
+                .unwrap()
+                .iter()
+                .map(|r| r.get("detail"))
+                .collect();
+        assert!(
+            plan.iter().any(|d| d.contains("client_tokens_live")),
+            "{plan:?}"
+        );
     }
 }

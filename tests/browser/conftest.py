@@ -100,18 +100,22 @@ def client_origin():
     return os.environ.get("HANDFIT_TEST_CLIENT_ORIGIN", f"http://127.0.0.1:{free_port()}")
 
 
+def binary():
+    """The handfit binary the suite runs: HANDFIT_BIN, or the debug build."""
+    return os.environ.get("HANDFIT_BIN", str(ROOT / "target" / "debug" / "handfit"))
+
+
 @contextlib.contextmanager
 def own_server(*args):
     """A handfit server of the tests' own: free port, scratch database, the built-in
     base persons, and these extra `serve` flags (`{own}` stands for its own origin)."""
-    binary = os.environ.get("HANDFIT_BIN", str(ROOT / "target" / "debug" / "handfit"))
     scratch = Path(tempfile.mkdtemp(prefix="handfit-browser-"))
     port = free_port()
     own = f"http://127.0.0.1:{port}"
     log = open(scratch / "server.log", "w")
     proc = subprocess.Popen(
         [
-            binary, "serve",
+            binary(), "serve",
             "--addr", f"127.0.0.1:{port}",
             "--database-url", f"sqlite://{scratch / 'handfit.db'}",
             "--admin-token", ADMIN_TOKEN,

@@ -4,11 +4,11 @@
 #   tests/browser/run.sh [path/to/handfit]
 #
 # Needs Debian's chromium and chromium-driver (apt-get install -y chromium
-# chromium-driver), curl and Python 3.9+; installs selenium, pytest, websockets and
-# cryptography with pip when they are missing. Without an argument it builds the debug
+# chromium-driver), curl and Python 3.9+; installs selenium, pytest and websockets
+# with pip when they are missing. Without an argument it builds the debug
 # binary with cargo. Starts its own servers on free ports with scratch databases, runs
 # the panel's tests, the client examples of docs/clients/ (Python and browser
-# JavaScript) and the TLS tests (curl and the Python client over HTTPS), writes the
+# JavaScript) and the TLS tests (`handfit cert`'s certificates; curl and the Python client over HTTPS), writes the
 # screenshots to docs/screenshots/ (HANDFIT_SCREENSHOTS=DIR puts them elsewhere) and
 # exits non-zero on any failure. HANDFIT_TEST_URL and HANDFIT_TEST_ADMIN_TOKEN point it
 # at a server started elsewhere instead (see conftest.py for what that server needs).
@@ -19,7 +19,7 @@ root="$(cd "$here/../.." && pwd)"
 for tool in chromium chromedriver python3 curl; do
   command -v "$tool" >/dev/null || { echo "browser tests: $tool is missing (apt-get install -y chromium chromium-driver python3 curl)" >&2; exit 1; }
 done
-if ! python3 -c 'import selenium, pytest, websockets, cryptography' 2>/dev/null; then
+if ! python3 -c 'import selenium, pytest, websockets' 2>/dev/null; then
   python3 -m pip install --quiet -r "$here/requirements.txt"
 fi
 

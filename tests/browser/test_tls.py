@@ -2,16 +2,12 @@
 REST with `curl --cacert`, the stream with the Python `websockets` client (the example
 docs/clients/stream.py, given --cafile), and plain HTTP on the TLS port answered 400.
 
-The certificates are made here, at test time, with the `cryptography` package: a CA of
-the test's own and a server certificate for 127.0.0.1 signed by it. (rcgen, which the
-Rust tests use, is a Rust library: using it from here would take a program built for
-the purpose, and the server binary is to carry no such extra command; `cryptography` installs
-from a wheel with the other requirements.) curl, websockets and cryptography are
-required: a machine without them fails here, it does not skip.
+The certificates are made here, at test time, by `handfit cert` (rcgen, as in the Rust
+tests): a CA of its own and a server certificate for 127.0.0.1 and localhost signed by
+it. curl and websockets are required: a machine without them fails here, it does not
+skip.
 """
 
-import datetime
-import ipaddress
 import json
 import shutil
 import subprocess
@@ -19,52 +15,25 @@ import sys
 
 import pytest
 import websockets  # noqa: F401  (required: stream.py streams with it)
-from cryptography import x509
-from cryptography.hazmat.primitives import hashes, serialization
-from cryptography.hazmat.primitives.asymmetric import ec
-from cryptography.x509.oid import NameOID
 
-from conftest import ADMIN_TOKEN, ROOT, own_server
+from conftest import ADMIN_TOKEN, ROOT, binary, own_server
 
 RECORDING = ROOT / "profiles" / "user-19.1.recording.json"
 
 
-def _name(common_name):
-    return x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, common_name)])
-
-
 def make_certificates(folder):
-    """A CA and a server certificate for 127.0.0.1 and localhost signed by it, as PEM
-    files in `folder`: (ca.pem, cert.pem, key.pem)."""
-    now = datetime.datetime.now(datetime.timezone.utc)
-    valid = dict(not_valid_before=now - datetime.timedelta(days=1), not_valid_after=now + datetime.timedelta(days=2))
-    ca_key = ec.generate_private_key(ec.SECP256R1())
-    ca = (
-        x509.CertificateBuilder(subject_name=_name("handfit test CA"), issuer_name=_name("handfit test CA"),
-                                public_key=ca_key.public_key(), serial_number=x509.random_serial_number(), **valid)
-        .add_extension(x509.BasicConstraints(ca=True, path_length=None), critical=True)
-        .add_extension(x509.KeyUsage(digital_signature=True, key_cert_sign=True, crl_sign=True, content_commitment=False,
-                                     key_encipherment=False, data_encipherment=False, key_agreement=False,
-                                     encipher_only=False, decipher_only=False), critical=True)
-        .add_extension(x509.SubjectKeyIdentifier.from_public_key(ca_key.public_key()), critical=False)
-        .sign(ca_key, hashes.SHA256())
-    )
-    key = ec.generate_private_key(ec.SECP256R1())
-    cert = (
-        x509.CertificateBuilder(subject_name=_name("127.0.0.1"), issuer_name=ca.subject, public_key=key.public_key(),
-                                serial_number=x509.random_serial_number(), **valid)
-        .add_extension(x509.SubjectAlternativeName([x509.IPAddress(ipaddress.ip_address("127.0.0.1")),
-                                                    x509.DNSName("localhost")]), critical=False)
-        .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
-        .add_extension(x509.ExtendedKeyUsage([x509.oid.ExtendedKeyUsageOID.SERVER_AUTH]), critical=False)
-        .add_extension(x509.AuthorityKeyIdentifier.from_issuer_public_key(ca_key.public_key()), critical=False)
-        .sign(ca_key, hashes.SHA256())
-    )
+    """`handfit cert`'s CA and server certificate for 127.0.0.1 and localhost, in
+    `folder`: (ca.pem, cert.pem, key.pem)."""
+    proc = subprocess.run([binary(), "cert", "--out", str(folder), "--host", "127.0.0.1,localhost", "--days", "2"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
     paths = folder / "ca.pem", folder / "cert.pem", folder / "key.pem"
-    paths[0].write_bytes(ca.public_bytes(serialization.Encoding.PEM))
-    paths[1].write_bytes(cert.public_bytes(serialization.Encoding.PEM))
-    paths[2].write_bytes(key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
-                                           serialization.NoEncryption()))
+    assert all(p.is_file() for p in paths), proc.stdout
+    assert f"--tls-cert {paths[1]} --tls-key {paths[2]}" in proc.stdout, proc.stdout
+    # The key is its owner's alone; and a second run does not replace the files.
+    assert paths[2].stat().st_mode & 0o077 == 0, oct(paths[2].stat().st_mode)
+    again = subprocess.run([binary(), "cert", "--out", str(folder)], capture_output=True, text=True, timeout=60)
+    assert again.returncode != 0 and "--force" in again.stderr, again.stderr
     return paths
 
 

@@ -93,27 +93,13 @@ fn a_database_path_without_a_scheme_is_echoed_whole_with_the_forms_taken() {
 
 #[test]
 fn localhost_is_the_loopback_and_other_host_names_get_a_hint() {
-    let dir = tempfile::tempdir().unwrap();
-    let db = format!("sqlite://{}", dir.path().join("x.db").display());
-    let mut child = Command::new(env!("CARGO_BIN_EXE_handfit"))
-        .args(["serve", "--admin-token", "t", "--no-default-profiles"])
-        .args(["--addr", "localhost:0", "--database-url", &db])
-        .env_remove("HANDFIT_ADDR")
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    child.kill().unwrap();
-    child.wait().unwrap();
+    let (line, _) = start_and_stop(&["--addr", "localhost:0"]);
     assert!(
         line.starts_with("handfit listening on http://127.0.0.1:"),
         "{line:?}"
     );
 
+    let dir = tempfile::tempdir().unwrap();
     let stderr = refused_start(dir.path(), &["--addr", "example.invalid:8080"]);
     assert!(
         stderr.contains("expected an IP address and port such as 127.0.0.1:8080"),
@@ -236,4 +222,48 @@ fn replay_through_a_server_shutdown_reports_the_close_and_the_frames_unanswered(
         stderr.contains("not reopened: --reconnect was not given"),
         "{stderr}"
     );
+}
+
+/// `handfit serve` with these flags on a scratch database, stopped once it says it is
+/// listening: that line, and standard error up to then (the start's warnings come
+/// before it).
+fn start_and_stop(args: &[&str]) -> (String, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let db = format!("sqlite://{}", dir.path().join("x.db").display());
+    let mut child = Command::new(env!("CARGO_BIN_EXE_handfit"))
+        .args(["serve", "--admin-token", "t", "--no-default-profiles"])
+        .args(["--database-url", &db])
+        .args(args)
+        .env_remove("HANDFIT_ADDR")
+        .env_remove("HANDFIT_CLIENT_TOKENS")
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    assert!(
+        line.starts_with("handfit listening on "),
+        "{args:?}: {line:?}"
+    );
+    child.kill().unwrap();
+    let out = child.wait_with_output().unwrap();
+    (line, String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+#[test]
+fn the_open_mode_warns_at_start_only_where_other_machines_can_reach_it() {
+    const WARNING: &str = "client endpoints are open";
+    let (_, open_to_all) = start_and_stop(&["--addr", "0.0.0.0:0"]);
+    assert!(open_to_all.contains(WARNING), "{open_to_all}");
+    assert!(open_to_all.contains("--client-tokens"), "{open_to_all}");
+    // The loopback is a laptop's own: no warning there.
+    let (_, loopback) = start_and_stop(&["--addr", "127.0.0.1:0"]);
+    assert!(!loopback.contains(WARNING), "{loopback}");
+    // With a client token the mode is not open, whatever the address.
+    let (_, closed) = start_and_stop(&["--addr", "0.0.0.0:0", "--client-tokens", "vr:secret"]);
+    assert!(!closed.contains(WARNING), "{closed}");
 }
