@@ -70,6 +70,7 @@ pub struct Metrics {
     records_written: Counter,
     records_retried: Counter,
     records_dropped: Counter,
+    records_discarded: Counter,
     records_unwritten_at_stop: Counter,
     records_pending: Gauge,
     body_bytes_held: Gauge,
@@ -85,6 +86,8 @@ pub struct Snapshot {
     pub records_retried: u64,
     /// Found the recorder's queue full: lost, and counted here.
     pub records_dropped: u64,
+    /// Not stored: their calibration was deleted or erased before the session ended.
+    pub records_discarded: u64,
     /// Still unwritten when the server stopped.
     pub records_unwritten_at_stop: u64,
     /// Queued and not yet written.
@@ -111,6 +114,7 @@ impl Metrics {
         let records_written = Counter::default();
         let records_retried = Counter::default();
         let records_dropped = Counter::default();
+        let records_discarded = Counter::default();
         let records_unwritten_at_stop = Counter::default();
         let records_pending = Gauge::default();
         let body_bytes_held = Gauge::default();
@@ -145,6 +149,11 @@ impl Metrics {
             "handfit_session_records_dropped",
             "Session records lost because the record queue was full",
             records_dropped.clone(),
+        );
+        registry.register(
+            "handfit_session_records_discarded",
+            "Session records not stored because their calibration was deleted or erased before the session ended",
+            records_discarded.clone(),
         );
         registry.register(
             "handfit_session_records_unwritten_at_stop",
@@ -202,6 +211,7 @@ impl Metrics {
             records_written,
             records_retried,
             records_dropped,
+            records_discarded,
             records_unwritten_at_stop,
             records_pending,
             body_bytes_held,
@@ -253,6 +263,7 @@ impl Metrics {
             (&self.records_written, now.records_written),
             (&self.records_retried, now.records_retried),
             (&self.records_dropped, now.records_dropped),
+            (&self.records_discarded, now.records_discarded),
             (
                 &self.records_unwritten_at_stop,
                 now.records_unwritten_at_stop,
@@ -298,6 +309,7 @@ mod tests {
             records_written: 7,
             records_retried: 2,
             records_dropped: 1,
+            records_discarded: 5,
             records_unwritten_at_stop: 0,
             records_pending: 3,
             body_bytes_held: 4096,
@@ -307,6 +319,7 @@ mod tests {
             "handfit_session_records_written_total 7",
             "handfit_session_records_retried_total 2",
             "handfit_session_records_dropped_total 1",
+            "handfit_session_records_discarded_total 5",
             "handfit_session_records_unwritten_at_stop_total 0",
             "handfit_session_records_pending 3",
             "handfit_request_body_bytes_held 4096",

@@ -35,6 +35,7 @@ pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
         records_written: load(&recorder.written),
         records_retried: load(&recorder.retried),
         records_dropped: load(&recorder.dropped),
+        records_discarded: load(&recorder.discarded),
         records_unwritten_at_stop: load(&recorder.unwritten_at_stop),
         records_pending: state.service.recorder.pending() as u64,
         body_bytes_held: state.bodies.held() as u64,

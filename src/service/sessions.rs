@@ -6,7 +6,7 @@
 //! the write goes to the [`Recorder`]'s bounded queue and a task of its own, so a slow
 //! or failing database never holds places nor delays a reconnecting client.
 use crate::clock::now_rfc3339;
-use crate::store::{SessionRecord, Store};
+use crate::store::{Recorded, SessionRecord, Store};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -291,6 +291,8 @@ pub struct RecorderCounts {
     pub written: AtomicU64,
     /// Found the queue full.
     pub dropped: AtomicU64,
+    /// Not stored: the session's calibration was deleted or erased before it ended.
+    pub discarded: AtomicU64,
     /// Writes that failed and were tried again.
     pub retried: AtomicU64,
     /// Still unwritten when the server stopped.
@@ -375,8 +377,12 @@ async fn write_records(
         let mut tries = 0u32;
         loop {
             match store.record_session(&rec).await {
-                Ok(()) => {
+                Ok(Recorded::Stored) => {
                     counts.written.fetch_add(1, Ordering::Relaxed);
+                    break;
+                }
+                Ok(Recorded::CalibrationGone) => {
+                    counts.discarded.fetch_add(1, Ordering::Relaxed);
                     break;
                 }
                 Err(e) => {

@@ -164,12 +164,15 @@ impl Store {
                 .collect::<Result<_, _>>()?;
             let mut sessions = 0;
             for id in &ids {
-                sessions += c
-                    .query("DELETE FROM sessions WHERE calibration_id = $1")
+                // The calibration first: on PostgreSQL this waits for a session record
+                // being written for it (`record_session` share-locks the calibration),
+                // and the records' delete, a statement after, then sees that record.
+                c.query("DELETE FROM calibrations WHERE id = $1")
                     .bind(id.as_str())
                     .execute()
                     .await?;
-                c.query("DELETE FROM calibrations WHERE id = $1")
+                sessions += c
+                    .query("DELETE FROM sessions WHERE calibration_id = $1")
                     .bind(id.as_str())
                     .execute()
                     .await?;

@@ -43,6 +43,17 @@ impl Lease {
         }
     }
 
+    /// What a `SELECT` in a write transaction ends with to hold its rows until the
+    /// transaction ends, so that a concurrent delete of them waits (and one that
+    /// committed first leaves nothing to find): ` FOR SHARE` on PostgreSQL; nothing on
+    /// SQLite, whose write transactions run one at a time.
+    pub fn share_lock(&self) -> &'static str {
+        match self.conn {
+            Some(Conn::Postgres(_)) => " FOR SHARE",
+            _ => "",
+        }
+    }
+
     /// Returns the connection to its pool.
     pub fn keep(mut self) {
         // Dropping the pool connection returns it.

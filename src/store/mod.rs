@@ -43,7 +43,7 @@ pub use records::{
     BasePersonRow, BasePersonSummary, CalibrationMode, CalibrationRow, CalibrationSummary,
     CalibrationUpdate, Erased, NewCalibration, UsedBasePerson,
 };
-pub use sessions::{Retention, SessionRecord};
+pub use sessions::{Recorded, Retention, SessionRecord};
 
 use conn::Lease;
 use health::Health;

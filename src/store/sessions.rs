@@ -48,11 +48,39 @@ pub struct SessionRecord {
     pub client: Option<String>,
 }
 
+/// What became of a session's record.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Recorded {
+    Stored,
+    /// Not stored: its calibration is no longer there.
+    CalibrationGone,
+}
+
 impl Store {
-    /// Stores a finished session's record. Writing the same record again (a retry
-    /// after an answer that was lost) stores it once.
-    pub async fn record_session(&self, rec: &SessionRecord) -> Result<(), StoreError> {
+    /// Stores a finished session's record, while its calibration is stored. Writing
+    /// the same record again (a retry after an answer that was lost) stores it once.
+    ///
+    /// Decision: a session that ends after its calibration was deleted or erased, on
+    /// this server or another, leaves no record ([`Recorded::CalibrationGone`]). The
+    /// record would name a calibration that is gone, and after `DELETE
+    /// /v1/users/{user}` it would put the erased user's data back. The calibration's
+    /// row is read with a share lock on PostgreSQL (SQLite runs one write transaction
+    /// at a time), and [`Store::erase_user`] deletes a calibration before its records,
+    /// so an erasure and a record cannot interleave into a record left behind.
+    pub async fn record_session(&self, rec: &SessionRecord) -> Result<Recorded, StoreError> {
         self.write(Lock::Rows, async |c| {
+            let there = format!(
+                "SELECT 1 AS there FROM calibrations WHERE id = $1{}",
+                c.share_lock()
+            );
+            if c.query(&there)
+                .bind(rec.calibration_id.as_str())
+                .fetch_optional()
+                .await?
+                .is_none()
+            {
+                return Ok(Recorded::CalibrationGone);
+            }
             c.query(
                 "INSERT INTO sessions (id, calibration_id, started_at, ended_at, frames, errors, close_code, client) VALUES ($1, $2, $3, $4, $5, $6, $7, $8) ON CONFLICT (id) DO NOTHING",
             )
@@ -66,7 +94,7 @@ impl Store {
             .bind(rec.client.as_deref())
             .execute()
             .await?;
-            Ok(())
+            Ok(Recorded::Stored)
         })
         .await
     }

@@ -407,3 +407,63 @@ async fn configured_client_tokens_are_principals_of_their_own() {
         .unwrap();
     expect_problem(res, 409, "conflict").await;
 }
+
+/// The server's `handfit_session_records_discarded_total`.
+async fn records_discarded(server: &TestServer) -> u64 {
+    let text = server
+        .get("/metrics")
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    text.lines()
+        .find_map(|l| l.strip_prefix("handfit_session_records_discarded_total "))
+        .unwrap_or_else(|| panic!("no discarded counter in {text}"))
+        .trim()
+        .parse()
+        .unwrap()
+}
+
+#[tokio::test]
+async fn an_erased_users_stream_closes_with_4004_and_leaves_no_record() {
+    let server = TestServer::start();
+    let (id, token, _) = new_client(&server, &unique("eraser")).await;
+    let (_, created) = fixed_calibration(&server, 18.5).await;
+    let base = created["base_persons"][0]["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let user = unique("erased");
+    let cal = calibrate(&server, &token, &user, &base).await;
+    let mut ws = open_stream(&server, &cal, &token).await.unwrap();
+    ws.send(frame()).await.unwrap();
+    answer(&mut ws).await;
+
+    let before = records_discarded(&server).await;
+    let res = server
+        .client
+        .delete(server.http(&format!("/v1/users/{user}")))
+        .bearer_auth(&token)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200);
+    assert_eq!(close_code(&mut ws).await, 4004);
+    // The session ended after its calibration was erased: its record is not stored
+    // (it would be the erased user's data again), and the server counts it so.
+    let deadline = std::time::Instant::now() + 6 * WAIT;
+    while records_discarded(&server).await <= before {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the erased session's record was not discarded"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let sessions = server.get_json("/v1/sessions?limit=1000").await;
+    for s in sessions["recent"].as_array().unwrap() {
+        assert_ne!(s["calibration_id"], json!(cal), "{s}");
+    }
+    delete_client(&server, &id).await;
+}

@@ -9,8 +9,8 @@ use crate::common::pg;
 use crate::common::{formula_fist, formula_profile};
 use handfit::estimation::{BasePerson, Sensors, fixed_model};
 use handfit::store::{
-    CalibrationMode, NewCalibration, Retention, SessionRecord, Store, StoreError, Unavailable,
-    UsedBasePerson,
+    CalibrationMode, NewCalibration, Recorded, Retention, SessionRecord, Store, StoreError,
+    Unavailable, UsedBasePerson,
 };
 use std::time::Duration;
 
@@ -71,15 +71,31 @@ fn calibration(base: &BasePerson, base_id: &str, user: &str) -> NewCalibration {
     }
 }
 
+/// The id of a new stored calibration (of a new base person).
+async fn a_calibration(store: &Store) -> String {
+    let base = profile(&format!("b{}", uuid::Uuid::new_v4().simple()), 18.0);
+    let row = store
+        .insert_base_person(base.clone(), None, &audit(), None)
+        .await
+        .unwrap();
+    store
+        .insert_calibration(calibration(&base, &row.id, "u"), &audit(), None)
+        .await
+        .unwrap()
+        .id
+}
+
 /// An audit entry for the store's own tests.
 fn audit() -> handfit::store::Audit {
     handfit::store::Audit::new(&handfit::store::Actor::default(), "test", None)
 }
 
-fn session(id: &str, ended_at: &str) -> SessionRecord {
+/// A session record of calibration `cal` (which must be stored: a record of a
+/// calibration that is gone is not).
+fn session(cal: &str, id: &str, ended_at: &str) -> SessionRecord {
     SessionRecord {
         id: id.into(),
-        calibration_id: "c".into(),
+        calibration_id: cal.into(),
         started_at: "2020-01-01T00:00:00.000Z".into(),
         ended_at: ended_at.into(),
         frames: 7,
@@ -246,14 +262,14 @@ async fn calibrations_and_sessions_round_trip() {
         assert!(!store.calibration_exists(&ids[1]).await.unwrap(), "{b}");
         assert!(store.get_calibration(&ids[1]).await.unwrap().is_none());
 
-        let rec = session("s1", "2024-05-01T10:00:00.000Z");
+        let rec = session(&ids[0], "s1", "2024-05-01T10:00:00.000Z");
         store.record_session(&rec).await.unwrap();
         // A retry of a write whose answer was lost stores it once.
         store.record_session(&rec).await.unwrap();
         store
             .record_session(&SessionRecord {
                 close_code: None,
-                ..session("s2", "2024-05-01T11:00:00.000Z")
+                ..session(&ids[0], "s2", "2024-05-01T11:00:00.000Z")
             })
             .await
             .unwrap();
@@ -262,6 +278,28 @@ async fn calibrations_and_sessions_round_trip() {
         assert_eq!(recent[0].id, "s2");
         assert_eq!(recent[0].close_code, None);
         assert_eq!(recent[1], rec, "{b}");
+
+        // A session that ends after its calibration was deleted, or its user erased,
+        // leaves no record: it would name a calibration that is gone.
+        let late = |cal: &str, id: &str| session(cal, id, "2024-05-01T12:00:00.000Z");
+        assert_eq!(
+            store.record_session(&late(&ids[1], "s3")).await.unwrap(),
+            Recorded::CalibrationGone,
+            "{b}"
+        );
+        let erased = store.erase_user("u1", None, &audit()).await.unwrap();
+        assert_eq!(erased.sessions, 2, "{b}: the records of u1's sessions");
+        assert_eq!(
+            store.record_session(&late(&ids[0], "s4")).await.unwrap(),
+            Recorded::CalibrationGone,
+            "{b}"
+        );
+        assert!(store.recent_sessions(10).await.unwrap().is_empty(), "{b}");
+        assert_eq!(
+            store.record_session(&late(&ids[2], "s5")).await.unwrap(),
+            Recorded::CalibrationGone,
+            "{b}: ids[2] was u1's too"
+        );
         store.close().await;
     }
 }
@@ -279,6 +317,7 @@ async fn session_records_are_kept_to_the_retention() {
         )
         .await
         .unwrap();
+        let cal = a_calibration(&store).await;
         let now = std::time::SystemTime::now();
         let at = |ago_s: u64| {
             humantime::format_rfc3339_millis(now - Duration::from_secs(ago_s)).to_string()
@@ -289,7 +328,7 @@ async fn session_records_are_kept_to_the_retention() {
             .enumerate()
         {
             store
-                .record_session(&session(&format!("s{i}"), &at(*ago)))
+                .record_session(&session(&cal, &format!("s{i}"), &at(*ago)))
                 .await
                 .unwrap();
         }
@@ -313,9 +352,14 @@ async fn session_records_are_kept_to_the_retention() {
 async fn a_store_opened_on_a_database_prunes_it_at_once() {
     for db in fresh().await {
         let store = Store::open(&db.url).await.unwrap();
+        let cal = a_calibration(&store).await;
         for i in 0..30 {
             store
-                .record_session(&session(&format!("s{i:02}"), "2024-01-01T00:00:00.000Z"))
+                .record_session(&session(
+                    &cal,
+                    &format!("s{i:02}"),
+                    "2024-01-01T00:00:00.000Z",
+                ))
                 .await
                 .unwrap();
         }
