@@ -926,17 +926,10 @@ async fn bad_calibration_and_estimate_bodies_are_refused() {
 
 /// The `not_found` error count in `/metrics` (0 before the first).
 async fn not_found_errors(server: &TestServer) -> u64 {
-    let text = server
-        .get("/metrics")
-        .send()
+    server
+        .metric("handfit_errors_total{code=\"not_found\"}")
         .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
-    text.lines()
-        .find_map(|l| l.strip_prefix("handfit_errors_total{code=\"not_found\"} "))
-        .map_or(0, |v| v.trim().parse().unwrap())
+        .map_or(0, |v| v as u64)
 }
 
 #[tokio::test]
@@ -984,14 +977,7 @@ async fn operations_routes_and_metrics() {
         "{sessions}"
     );
 
-    let text = server
-        .get("/metrics")
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let text = server.metrics_text().await;
     for name in [
         "handfit_sessions_open",
         "handfit_frames_estimated_total",

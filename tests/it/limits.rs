@@ -138,14 +138,7 @@ async fn model_fits_are_limited_per_client_token() {
         assert_eq!(resp.status(), 200);
     }
     // Refusals are counted by code.
-    let metrics = server
-        .get("/metrics")
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let metrics = server.metrics_text().await;
     assert!(
         metrics
             .lines()

@@ -410,20 +410,10 @@ async fn configured_client_tokens_are_principals_of_their_own() {
 
 /// The server's `handfit_session_records_discarded_total`.
 async fn records_discarded(server: &TestServer) -> u64 {
-    let text = server
-        .get("/metrics")
-        .send()
+    server
+        .metric("handfit_session_records_discarded_total")
         .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
-    text.lines()
-        .find_map(|l| l.strip_prefix("handfit_session_records_discarded_total "))
-        .unwrap_or_else(|| panic!("no discarded counter in {text}"))
-        .trim()
-        .parse()
-        .unwrap()
+        .expect("the discarded records' counter") as u64
 }
 
 #[tokio::test]

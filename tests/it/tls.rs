@@ -255,17 +255,10 @@ const FAILED_BY_SIGNAL: &str = "handfit_tls_reload_failures_total{trigger=\"sigh
 
 /// A sample of `GET /metrics`, by its name and labels.
 async fn metric(server: &TestServer, name: &str) -> f64 {
-    let text = server
-        .get("/metrics")
-        .send()
+    server
+        .metric(name)
         .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
-    text.lines()
-        .find_map(|l| l.strip_prefix(name)?.strip_prefix(' ')?.parse().ok())
-        .unwrap_or_else(|| panic!("no {name} in\n{text}"))
+        .unwrap_or_else(|| panic!("no {name} in /metrics"))
 }
 
 /// Everything `stream` sends until it closes; panics if it stays open a minute.

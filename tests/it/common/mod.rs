@@ -274,6 +274,21 @@ impl TestServer {
             .bearer_auth(&self.admin_token)
     }
 
+    /// The text of `GET /metrics`.
+    pub async fn metrics_text(&self) -> String {
+        let resp = self.get("/metrics").send().await.unwrap();
+        assert_eq!(resp.status(), 200);
+        resp.text().await.unwrap()
+    }
+
+    /// A sample of `GET /metrics` by its name and labels (`name{label="v"}`); `None`
+    /// when the server shows no such sample.
+    pub async fn metric(&self, name: &str) -> Option<f64> {
+        let text = self.metrics_text().await;
+        text.lines()
+            .find_map(|l| l.strip_prefix(name)?.strip_prefix(' ')?.trim().parse().ok())
+    }
+
     /// `GET path` with the admin token (good on every route), asserting `200`; the body.
     pub async fn get_json(&self, path: &str) -> serde_json::Value {
         let resp = self.admin(reqwest::Method::GET, path).send().await.unwrap();
