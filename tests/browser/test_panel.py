@@ -1,5 +1,5 @@
 """The admin panel in a real browser: signing in, base persons, calibrations, the
-hand-size chart, the covariance test, the live view, sessions, clients and their
+hand-size chart, the covariance test, the live view and its enrollment, sessions, clients and their
 tokens, and the audit log. The tests run in file
 order and build on each other (one browser, one server), as a person would use the
 panel; each one checks what the page shows against the REST API."""
@@ -657,6 +657,154 @@ def test_live_view_draws_the_servers_joints_in_3d(server, driver, console, tmp_p
     index_row = driver.find_elements(By.CSS_SELECTOR, "#live-angles tbody tr")[1].text
     assert " ".join(f"{a:.2f}" for a in rest[3]["angles"][1]) in index_row.replace(" ●", ""), index_row
     assert status.get_attribute("data-state") == "finished"
+    assert_labelled(driver)
+
+
+ENROLL_USER = "browser-enroll"
+
+
+def enrollment_rows(driver):
+    """The enrollment card's motions, read in one step: {motion: its row's data and text}."""
+    return driver.execute_script(
+        "return Object.fromEntries([...document.querySelectorAll('#live-enroll-motions tbody tr')]"
+        ".map((r) => [r.dataset.motion, { ...r.dataset, text: r.textContent }]))"
+    )
+
+
+def streamed_error(driver):
+    """Streams the chosen recording whole and answers its mean error (degrees) and frames."""
+    status = css(driver, "#live-status")
+    driver.find_element(By.ID, "live-start").click()
+    # The click opens a new session at once (the counts start again from nothing).
+    assert status.get_attribute("data-state") in ("connecting", "playing"), status.text
+    wait(driver, lambda d: status.get_attribute("data-state") == "finished", timeout=180, what="the recording streamed")
+    err = css(driver, "#live-error")
+    return float(err.get_attribute("data-error")), int(err.get_attribute("data-frames"))
+
+
+def test_live_view_enrolls_a_recordings_trials(server, driver, console):
+    for c in server.ok("GET", f"/v1/calibrations?user={ENROLL_USER}")["calibrations"]:
+        server.ok("DELETE", f"/v1/calibrations/{c['id']}")
+    rec = recording(LIVE_RECORDING)
+    cal = server.ok("POST", "/v1/calibrations", {"user": ENROLL_USER, "fist": rec["fist"]})
+    motions = sorted(server.ok("GET", f"/v1/calibrations/{cal['id']}")["model"]["motions"])
+    assert motions and set(motions) <= set(rec["motions"]), motions
+    go(driver, server, f"live/{cal['id']}")
+    wait(driver, lambda d: Select(d.find_element(By.NAME, "calibration")).first_selected_option.get_attribute("value") == cal["id"], what="the calibration")
+    wait(driver, lambda d: len(Select(d.find_element(By.NAME, "bundled")).options) > 1, what="the bundled recordings")
+    Select(driver.find_element(By.NAME, "bundled")).select_by_value(LIVE_RECORDING)
+    wait(driver, lambda d: "“user-17.6”" in text_of(d, "#live-source"), what="the recording")
+
+    # The card lists the model's motions, what to do for each, none held yet, and the
+    # recording's first trial of each to send; the recording's other motion is named.
+    rows = wait(driver, lambda d: (r := enrollment_rows(d)) and sorted(r) == motions and all(v["recorded"] != "0" for v in r.values()) and r, what="the model's motions")
+    for motion, row in rows.items():
+        assert row["held"] == "0" and row["recorded"] == str(len(rec["motions"][motion])) and row["next"] == "1", row
+        assert "Start open and relaxed" in row["text"] and "natural pace" in row["text"] and "trial 1 of" in row["text"], row
+    assert "tripod" in rows and "as if holding a pen" in rows["tripod"]["text"]
+    assert "bottle 500ml" in text_of(driver, "#live-enroll-other")
+    assert "not enrolled" in text_of(driver, "#live-enroll-status")
+
+    # The whole recording, streamed with the fist's calibration.
+    Select(driver.find_element(By.NAME, "speed")).select_by_value("4")
+    before, frames = streamed_error(driver)
+    assert frames == sum(len(t) for trials in rec["motions"].values() for t in trials)
+
+    # A click whose answer is lost on the way (the connection drops after the server
+    # answered): clicking again sends the same request with the same key, and the
+    # server enrolls it once.
+    driver.execute_script(
+        """
+        const real = window.fetch;
+        window.enrollKeys = [];
+        window.fetch = async (url, opts) => {
+          const res = await real(url, opts);
+          if (String(url).endsWith('/enrollment')) {
+            window.enrollKeys.push(opts.headers['Idempotency-Key']);
+            if (window.enrollKeys.length === 1) throw new TypeError('the connection dropped');
+          }
+          return res;
+        };
+        """
+    )
+    enroll = driver.find_element(By.ID, "live-enroll")
+    assert enroll.text == "Enroll with this recording’s trials"
+    enroll.click()
+    msg = css(driver, "#live-enroll-msg")
+    wait(driver, lambda d: "did not go through" in msg.text, timeout=60, what="the lost answer")
+    assert "the connection dropped" in msg.text and msg.get_attribute("role") == "alert", msg.text
+    stored = server.ok("GET", f"/v1/calibrations/{cal['id']}")
+    assert stored["mode"] == "enrolled", "the first request was enrolled; only its answer was lost"
+    wait(driver, lambda d: enroll.is_enabled(), what="the button again")
+    enroll.click()
+    wait(driver, lambda d: "Enrolled" in msg.text, timeout=60, what="the enrollment")
+    keys = driver.execute_script("return window.enrollKeys")
+    assert len(keys) == 2 and keys[0] == keys[1] and re.fullmatch(r"[0-9a-f]{8}-[0-9a-f]{4}-4[0-9a-f]{3}-[0-9a-f]{4}-[0-9a-f]{12}", keys[0]), keys
+    assert "mode is now enrolled" in msg.text and "A stream started from now on uses the enrolled model" in msg.text, msg.text
+    rows = wait(driver, lambda d: (r := enrollment_rows(d)) and all(v["held"] == "1" for v in r.values()) and r, what="1 trial per motion")
+    assert sorted(rows) == motions
+    for motion, row in rows.items():
+        assert row["next"] == ("2" if len(rec["motions"][motion]) > 1 else ""), row
+    assert "is enrolled" in text_of(driver, "#live-enroll-status") and css(driver, "#live-enroll-status").get_attribute("data-mode") == "enrolled"
+    stored = server.ok("GET", f"/v1/calibrations/{cal['id']}")
+    assert stored["mode"] == "enrolled"
+    assert {m: len(t) for m, t in stored["model"]["enrollment"]["trials"].items()} == {m: 1 for m in motions}, "enrolled once, not twice"
+    chosen = Select(driver.find_element(By.NAME, "calibration")).first_selected_option
+    assert chosen.get_attribute("value") == cal["id"] and chosen.text.split(" · ")[2] == "enrolled", chosen.text
+
+    # A new stream uses the enrolled model: the same recording, closer to its true angles.
+    after, frames_after = streamed_error(driver)
+    assert frames_after == frames
+    print(f"mean absolute error over {frames} frames: {before:.3f}° before enrollment, {after:.3f}° after")
+    # One trial of each motion brings this recording's figure down by about an eighth
+    # (5.24° to 4.53° beside the built-in base persons, 5.21° to 4.56° with this file's
+    # own base person added): clearly lower, by more than a tenth.
+    assert after < 0.9 * before, (before, after)
+    sent = [f["s"] for trials in rec["motions"].values() for t in trials for f in t]
+    estimates = server.ok("POST", f"/v1/calibrations/{cal['id']}/estimate", {"frames": sent})["estimates"]
+    truth = [f["angles"] for trials in rec["motions"].values() for t in trials for f in t]
+    assert abs(after - mean_abs_error(estimates, truth)) < 1e-9, "the figure is the enrolled model's"
+    assert_labelled(driver)
+
+
+def test_live_view_enrollment_says_why_nothing_was_enrolled(server, driver, console, tmp_path):
+    console.allow("/enrollment", 422)
+    cal = server.ok("GET", f"/v1/calibrations?user={ENROLL_USER}")["calibrations"][0]
+    held = server.ok("GET", f"/v1/calibrations/{cal['id']}")["model"].get("enrollment")
+    rec = recording(LIVE_RECORDING)
+    go(driver, server, f"live/{cal['id']}")
+    wait(driver, lambda d: Select(d.find_element(By.NAME, "calibration")).first_selected_option.get_attribute("value") == cal["id"], what="the calibration")
+    msg = css(driver, "#live-enroll-msg")
+    enroll = css(driver, "#live-enroll")
+
+    # A trial that never closes the hand (its first frame held): the server refuses it
+    # (422), and the card says so, naming the trial.
+    still = [rec["motions"]["tripod"][0][0]] * 30
+    path = tmp_path / "still.recording.json"
+    path.write_text(json.dumps({"name": "still hand", "hand_size_cm": 17.6, "motions": {"tripod": [still]}}))
+    css(driver, "#live-file").send_keys(str(path))
+    wait(driver, lambda d: "“still hand”" in text_of(d, "#live-source"), what="the file")
+    wait(driver, lambda d: enrollment_rows(d).get("tripod", {}).get("next") == "1", what="the card")
+    enroll.click()
+    wait(driver, lambda d: "refused" in msg.text, timeout=60, what="the refusal")
+    assert "enrollment trial 0 (motion tripod)" in msg.text and "never closes" in msg.text and "422 unprocessable_input" in msg.text, msg.text
+    assert "still.recording.json’s tripod trial 1" in msg.text and "Nothing was enrolled" in msg.text, msg.text
+    assert msg.get_attribute("role") == "alert"
+    assert server.ok("GET", f"/v1/calibrations/{cal['id']}")["model"].get("enrollment") == held, "a refused enrollment changes nothing"
+
+    # A recording with none of the model's motions: said so, nothing sent.
+    path = tmp_path / "bottle.recording.json"
+    path.write_text(json.dumps({"name": "bottles only", "hand_size_cm": 17.6, "motions": {"bottle_500ml": rec["motions"]["bottle_500ml"]}}))
+    driver.execute_script("window.enrollCalls = 0; const real = window.fetch; window.fetch = (url, opts) => { if (String(url).endsWith('/enrollment')) window.enrollCalls += 1; return real(url, opts); };")
+    css(driver, "#live-file").send_keys(str(path))
+    wait(driver, lambda d: "“bottles only”" in text_of(d, "#live-source"), what="the file")
+    wait(driver, lambda d: (r := enrollment_rows(d)) and all(v["recorded"] == "0" for v in r.values()), what="the card")
+    assert "no trial of it" in css(driver, "#live-enroll-motions").text
+    enroll.click()
+    wait(driver, lambda d: "holds none of this model’s motions" in msg.text, what="the message")
+    assert "bottle.recording.json" in msg.text and "nothing was sent" in msg.text, msg.text
+    assert driver.execute_script("return window.enrollCalls") == 0
+    assert server.ok("GET", f"/v1/calibrations/{cal['id']}")["model"].get("enrollment") == held
     assert_labelled(driver)
 
 

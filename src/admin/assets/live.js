@@ -4,9 +4,11 @@
 // config asks for the angles and one joint layout, of the hand chosen here, and for the
 // estimator chosen), the motions' ratios as bars, the joints the server clamped into
 // their anatomical range, and, when the recording holds true angles, a sketch of the
-// estimated angles beside the true ones (hand.js) and the running error.
+// estimated angles beside the true ones (hand.js) and the running error. Its
+// enrollment card lists the calibration's model motions and enrolls the recording's
+// trials of them into it (docs/enrollment.md).
 
-import { api, openStream, path } from './api.js';
+import { ApiError, api, openStream, path, token } from './api.js';
 import { FINGER_NAMES, VIEWS, bounds, drawHand, extent, union } from './hand.js';
 import { HandView, LAYOUTS } from './hand3d.js';
 import { dropZone, errorWords, field, fill, h, messageArea, modeLabel, modeName, motionLabel, num, readJson, say, svg, when } from './ui.js';
@@ -41,6 +43,73 @@ const ESTIMATORS = [
 const OWN_ESTIMATOR = { blend: 'blend', enrolled: 'blend', adaptive: 'adaptive' };
 /** The names of each finger's three measured joints, [j1, j2, j3] (thumb first). */
 const JOINT_NAMES = [['IP', 'MCP', 'CMC'], ['DIP', 'PIP', 'MCP'], ['DIP', 'PIP', 'MCP'], ['DIP', 'PIP', 'MCP'], ['DIP', 'PIP', 'MCP']];
+
+/**
+ * What to perform for each representative motion, in the words of the bridge's
+ * enrollment (docs/gloves.md); a motion without words here is named alone.
+ */
+const MOTION_WORDS = {
+  standard: 'close the hand round a cylinder, as if grasping a bottle',
+  lateral_contact: 'key grip: the thumb’s pad on the side of the index finger',
+  tripod: 'thumb, index and middle fingertips together, as if holding a pen',
+  parallel_extension: 'fingers straight and together, the thumb against them, as if holding a card',
+};
+
+/** One line on performing a motion once (docs/enrollment.md, What to perform). */
+export function motionInstruction(name) {
+  const what = MOTION_WORDS[name] ?? `perform the ${motionLabel(name)} motion`;
+  return `Start open and relaxed, then ${what}, at a natural pace; stop when it is complete.`;
+}
+
+/**
+ * Trials a calibration holds for a motion: the enrollment answer's count, else the
+ * stored model's enrolled trials (GET), else none.
+ */
+export function heldTrials(cal, motion) {
+  const n = cal?.enrollment?.trials?.[motion];
+  if (Number.isInteger(n)) return n;
+  const kept = cal?.model?.enrollment?.trials?.[motion];
+  return Array.isArray(kept) ? kept.length : 0;
+}
+
+/** Answers that may not have reached the server's write: the same request may be sent again. */
+function retryable(err) {
+  return !(err instanceof ApiError) || err.status === 0 || err.status === 408 || err.status === 429 || err.status >= 500;
+}
+
+/**
+ * A JSON POST with an Idempotency-Key, answered and refused as api() does (api() sends
+ * no headers of the caller's): a retry with the same key and body gets the first answer
+ * again and the write is done once.
+ */
+async function postKeyed(url, body, key) {
+  const headers = { Accept: 'application/json', 'Content-Type': 'application/json', 'Idempotency-Key': key };
+  const t = token.get();
+  if (t) headers.Authorization = `Bearer ${t}`;
+  let res;
+  try {
+    res = await fetch(url, { method: 'POST', headers, body, cache: 'no-store', credentials: 'omit' });
+  } catch (e) {
+    throw new ApiError(0, 'network', `the server could not be reached (${e.message})`);
+  }
+  const text = await res.text();
+  const json = (res.headers.get('content-type') ?? '').includes('json');
+  if (!res.ok) {
+    let code = `http_${res.status}`;
+    let detail = text.trim() || res.statusText;
+    if (json) {
+      try {
+        const problem = JSON.parse(text);
+        code = problem.code ?? code;
+        detail = problem.detail ?? detail;
+      } catch {
+        // Not JSON after all: keep the text.
+      }
+    }
+    throw new ApiError(res.status, code, detail);
+  }
+  return json ? JSON.parse(text) : text;
+}
 
 /** "index MCP": a `[finger, joint]` pair as the server numbers them. */
 export function jointName([finger, joint]) {
@@ -205,7 +274,52 @@ export function mount(root, calibrationArg) {
     ),
   );
 
-  root.append(h('h1', {}, 'Live hand view'), msg, controls, viewCard);
+  // Enrollment: the chosen calibration's model motions, and the recording's trials of them.
+  const enrollMsg = messageArea();
+  enrollMsg.id = 'live-enroll-msg';
+  const enrollStatus = h('p', { id: 'live-enroll-status' }, 'No calibration chosen.');
+  const enrollBody = h('tbody');
+  const enrollOther = h('p', { class: 'muted', id: 'live-enroll-other' });
+  const enrollBtn = h('button', { type: 'button', id: 'live-enroll', disabled: true }, 'Enroll with this recording’s trials');
+  const enrollCard = h(
+    'section',
+    { class: 'card', id: 'live-enrollment', 'aria-labelledby': 'live-enroll-title' },
+    h('h2', { id: 'live-enroll-title' }, 'Enrollment'),
+    h(
+      'p',
+      { class: 'muted' },
+      'Teaches the calibration this user’s own motions: one trial of each motion of its model, each started with the hand open and relaxed, performed at a natural pace and stopped when complete. The button sends the chosen recording’s trials (their sensor values only).',
+    ),
+    enrollStatus,
+    h(
+      'div',
+      { class: 'scroll' },
+      h(
+        'table',
+        { class: 'data compact', id: 'live-enroll-motions' },
+        h('caption', {}, 'The model’s motions'),
+        h('thead', {}, h('tr', {}, ['Motion', 'What to perform', 'Trials held', 'In this recording'].map((t) => h('th', { scope: 'col' }, t)))),
+        enrollBody,
+      ),
+    ),
+    enrollOther,
+    h('div', { class: 'actions' }, enrollBtn),
+    enrollMsg,
+  );
+  // The calibration as GET gives it (or as the enrollment answered it), for the card.
+  let enrollCal = null;
+  let enrollLoads = 0; // the latest load wins when the choice changes quickly
+  let enrolling = false;
+  // Trials of this recording sent to each calibration: `${calibration}\n${motion}` → how
+  // many. A click sends, per motion, the first trial not sent yet (in the recording's
+  // order), so that clicking again adds the next trial rather than the same one twice;
+  // a new recording starts again from its first trials.
+  let sentTrials = new Map();
+  // The request of a click whose answer did not come back (a dropped connection, 503):
+  // the next click sends it again with its key, and the server enrolls it once.
+  let unanswered = null;
+
+  root.append(h('h1', {}, 'Live hand view'), msg, controls, viewCard, enrollCard);
   handView.draw();
 
   function showTurn() {
@@ -273,7 +387,8 @@ export function mount(root, calibrationArg) {
     return calibrations.find((c) => c.id === controls.elements.calibration.value);
   }
 
-  async function loadCalibrations(select) {
+  /** Lists the calibrations (choosing `select`), then reads the chosen one for the card. */
+  async function loadCalibrations(select, clearCard = true) {
     try {
       const [{ calibrations: list }, { base_persons: bps }] = await Promise.all([
         api('GET', '/v1/calibrations?limit=1000'),
@@ -298,6 +413,8 @@ export function mount(root, calibrationArg) {
     } catch (err) {
       say(msg, 'error', `Could not load the calibrations: ${errorWords(err)}`);
     }
+    if (clearCard) say(enrollMsg, 'info', '');
+    await loadEnrollment();
   }
 
   async function loadBundled() {
@@ -327,6 +444,10 @@ export function mount(root, calibrationArg) {
       motions.map((m) => h('option', { value: m }, `${motionLabel(m)} (${json.motions[m].length} trials)`)),
     );
     rebuildFrames();
+    sentTrials = new Map();
+    unanswered = null;
+    say(enrollMsg, 'info', '');
+    renderEnroll();
     fistBtn.disabled = !Array.isArray(json.fist);
     sourceInfo.textContent = Array.isArray(json)
       ? `${name}: ${json.length} frames, no true angles.`
@@ -382,6 +503,145 @@ export function mount(root, calibrationArg) {
     } catch (err) {
       say(msg, 'error', `The server refused the calibration: ${errorWords(err)}`);
     }
+  });
+
+  /** The recording's trials of a motion, or none (a bare frame list has no motions). */
+  function recordedTrials(motion) {
+    const trials = !Array.isArray(source) ? source?.motions?.[motion] : null;
+    return Array.isArray(trials) ? trials : [];
+  }
+
+  function sentOf(calId, motion) {
+    return sentTrials.get(`${calId}\n${motion}`) ?? 0;
+  }
+
+  /** Per model motion with a trial left in the recording: the next one to send. */
+  function trialsToSend(cal) {
+    return Object.keys(cal.model?.motions ?? {}).flatMap((motion) => {
+      const index = sentOf(cal.id, motion);
+      const trial = recordedTrials(motion)[index];
+      return trial ? [{ motion, index, frames: trial.map((f) => f.s) }] : [];
+    });
+  }
+
+  function renderEnroll() {
+    const cal = enrollCal;
+    const motions = Object.keys(cal?.model?.motions ?? {});
+    if (!cal) {
+      enrollStatus.textContent = selectedCalibration() ? 'Loading the calibration…' : 'No calibration chosen.';
+    } else {
+      const held = motions.reduce((n, m) => n + heldTrials(cal, m), 0);
+      enrollStatus.dataset.mode = modeName(cal.mode);
+      enrollStatus.textContent =
+        modeName(cal.mode) === 'enrolled'
+          ? `“${cal.user}” is enrolled: ${held} of the user’s own trials in its model.`
+          : `“${cal.user}” is not enrolled (mode ${modeName(cal.mode)}): its model is the base persons’ alone.`;
+    }
+    fill(
+      enrollBody,
+      motions.map((motion) => {
+        const trials = recordedTrials(motion);
+        const sent = sentOf(cal.id, motion);
+        const held = heldTrials(cal, motion);
+        let there;
+        if (!source) there = 'no recording chosen';
+        else if (!trials.length) there = 'no trial of it';
+        else if (sent >= trials.length) there = `all ${trials.length} sent`;
+        else there = `trial ${sent + 1} of ${trials.length} (${trials[sent].length} frames) to send`;
+        return h(
+          'tr',
+          { dataset: { motion, held: String(held), recorded: String(trials.length), next: sent < trials.length ? String(sent + 1) : '' } },
+          h('th', { scope: 'row' }, motionLabel(motion)),
+          h('td', {}, motionInstruction(motion)),
+          h('td', { class: 'num' }, String(held)),
+          h('td', {}, there),
+        );
+      }),
+    );
+    const other = Array.isArray(source) ? [] : Object.keys(source?.motions ?? {}).filter((m) => !motions.includes(m));
+    enrollOther.textContent = cal && other.length ? `Not a motion of this model, so not sent: ${other.map(motionLabel).join(', ')}.` : '';
+    enrollBtn.disabled = enrolling || !cal || !source;
+  }
+
+  /** Reads the chosen calibration whole (its model's motions and enrolled trials). */
+  async function loadEnrollment() {
+    const cal = selectedCalibration();
+    const load = (enrollLoads += 1);
+    if (enrollCal?.id !== cal?.id) enrollCal = null;
+    renderEnroll();
+    if (!cal) return;
+    try {
+      const full = await api('GET', path`/v1/calibrations/${cal.id}`);
+      if (load !== enrollLoads) return;
+      enrollCal = full;
+      renderEnroll();
+    } catch (err) {
+      if (load === enrollLoads) say(enrollMsg, 'error', `Could not load the calibration: ${errorWords(err)}`);
+    }
+  }
+
+  async function enroll() {
+    const cal = enrollCal;
+    if (!cal || !source || enrolling) return;
+    if (cal.normalization || selectedCalibration()?.raw_frames) {
+      return say(enrollMsg, 'error', 'This calibration takes raw glove values; recordings hold normalized ones, so their trials cannot be enrolled into it. Choose a normalized calibration.');
+    }
+    const trials = trialsToSend(cal);
+    if (!trials.length) {
+      const motions = Object.keys(cal.model?.motions ?? {}).map(motionLabel).join(', ');
+      const none = Object.keys(cal.model?.motions ?? {}).every((m) => !recordedTrials(m).length);
+      return say(
+        enrollMsg,
+        'error',
+        none
+          ? `${sourceName} holds none of this model’s motions (${motions}): nothing was sent. Choose a recording with trials of them.`
+          : `Every trial of ${sourceName} of this model’s motions has been enrolled into “${cal.user}” already: nothing was sent.`,
+      );
+    }
+    const body = JSON.stringify({ trials: trials.map(({ motion, frames: f }) => ({ motion, frames: f })) });
+    const url = path`/v1/calibrations/${cal.id}/enrollment`;
+    // The same request again after an unanswered one keeps its key: enrolled once.
+    const key = unanswered?.url === url && unanswered.body === body ? unanswered.key : crypto.randomUUID();
+    unanswered = { url, body, key };
+    enrolling = true;
+    renderEnroll();
+    say(enrollMsg, 'info', `Enrolling ${trials.length} trials…`);
+    try {
+      const answer = await postKeyed(url, body, key);
+      unanswered = null;
+      for (const t of trials) sentTrials.set(`${cal.id}\n${t.motion}`, t.index + 1);
+      if (enrollCal?.id === cal.id) enrollCal = answer;
+      const open = ws && selectedCalibration()?.id === cal.id;
+      say(
+        enrollMsg,
+        'ok',
+        `Enrolled ${trials.map((t) => `${motionLabel(t.motion)} (trial ${t.index + 1})`).join(', ')} into “${answer.user}”: its mode is now ${modeName(answer.mode)}. ` +
+          (open
+            ? 'The stream open now keeps the model it started with: press Start again to stream with the enrolled model and see its error.'
+            : 'A stream started from now on uses the enrolled model (a stream already open keeps its own): press Start to see its error.'),
+      );
+      await loadCalibrations(selectedCalibration()?.id, false);
+    } catch (err) {
+      if (!retryable(err)) {
+        unanswered = null;
+        // The server names the request's trial by its index: say which of the recording's it is.
+        const named = /trial (\d+)/.exec(err.detail ?? '');
+        const t = named ? trials[Number(named[1])] : null;
+        const which = t ? ` (request trial ${named[1]} is ${sourceName}’s ${motionLabel(t.motion)} trial ${t.index + 1})` : '';
+        say(enrollMsg, 'error', `The server refused the enrollment: ${errorWords(err)}${which}. Nothing was enrolled.`);
+      } else {
+        say(enrollMsg, 'error', `The enrollment did not go through: ${errorWords(err)}. Clicking again sends the same request with the same Idempotency-Key, which the server enrolls once.`);
+      }
+    } finally {
+      enrolling = false;
+      renderEnroll();
+    }
+  }
+
+  enrollBtn.addEventListener('click', enroll);
+  controls.elements.calibration.addEventListener('change', () => {
+    say(enrollMsg, 'info', '');
+    loadEnrollment();
   });
 
   function resetCounters() {
