@@ -147,8 +147,9 @@ def bundled_profile_as(name, h):
 
 
 class Resp:
-    def __init__(self, status, ctype, body, seconds):
+    def __init__(self, status, ctype, body, seconds, headers=None):
         self.status, self.ctype, self.body, self.seconds = status, ctype, body, seconds
+        self.headers = headers or {}
 
     def json(self):
         try:
@@ -264,9 +265,10 @@ class Stack:
         try:
             with urllib.request.urlopen(req, timeout=timeout) as r:
                 return Resp(r.status, r.headers.get("Content-Type", ""), r.read().decode(),
-                            time.monotonic() - t0)
+                            time.monotonic() - t0, dict(r.headers))
         except urllib.error.HTTPError as e:
-            return Resp(e.code, e.headers.get("Content-Type", ""), e.read().decode(), time.monotonic() - t0)
+            return Resp(e.code, e.headers.get("Content-Type", ""), e.read().decode(), time.monotonic() - t0,
+                        dict(e.headers))
 
     def on(self, container, method, path, body=None, auth=True, timeout=10, headers=()):
         """A request made inside a replica's container to itself (curl on 127.0.0.1)."""
@@ -497,52 +499,103 @@ class Writer(threading.Thread):
 
 
 class KeyedWriter(threading.Thread):
-    """Writes calibrations through the balancer until stopped, each with a key of its
-    own (and a user named after it), retried with that key until it is answered 201:
-    through 503s, 408s and dropped connections, as the documented clients do. Every
-    key must end with exactly one stored calibration."""
+    """Writes calibrations until stopped, each with a key of its own (and a user named
+    after it), retried with that key until it is answered 201: through 503s, 408s and
+    dropped connections, as the documented clients do. Every key must end with exactly
+    one stored calibration.
+
+    Through the balancer by default. With `container`, each write is first sent from
+    inside that replica to itself (a shell loop, as `Writer` does), so the replica's
+    death cuts writes off mid-way; each write not answered 201 there is retried with
+    its key through the balancer, that is on another replica, after the writer stops.
+    A retry answered `Idempotent-Replayed: true` found the write the dead replica had
+    committed."""
 
     RETRY_FOR_S = 60
 
-    def __init__(self, stack):
+    def __init__(self, stack, container=None):
         super().__init__(daemon=True)
-        self.stack = stack
+        self.stack, self.container = stack, container
         self.fist = recording_fist("user-19.1")
         self.answered, self.retries, self.unanswered = {}, 0, []
+        self.cut_off, self.replayed = [], 0
         self.done = threading.Event()
+        self.proc = None
+
+    def body(self, key):
+        return {"user": f"keyed-{key}", "fist": self.fist}
+
+    def until_answered(self, key):
+        """Sends `key`'s write through the balancer until it is answered 201."""
+        t0 = time.monotonic()
+        while True:
+            try:
+                r = self.stack.balancer("POST", "/v1/calibrations", self.body(key), timeout=10,
+                                        headers={"Idempotency-Key": key})
+                if r.status == 201:
+                    self.answered[key] = r.json()["id"]
+                    self.replayed += r.headers.get("Idempotent-Replayed") == "true"
+                    return
+                if r.status not in (503, 408, 429):
+                    self.unanswered.append(f"{key}: {r.status} {r.body[:120]}")
+                    return
+            except (OSError, urllib.error.URLError):
+                pass
+            if time.monotonic() - t0 > self.RETRY_FOR_S:
+                self.unanswered.append(f"{key}: no answer in {self.RETRY_FOR_S} s")
+                return
+            self.retries += 1
+            time.sleep(0.2)
 
     def run(self):
-        while not self.done.is_set():
-            key = secrets.token_hex(12)
-            body = {"user": f"keyed-{key}", "fist": self.fist}
-            t0 = time.monotonic()
-            while True:
-                try:
-                    r = self.stack.balancer("POST", "/v1/calibrations", body, timeout=10,
-                                            headers={"Idempotency-Key": key})
-                    if r.status == 201:
-                        self.answered[key] = r.json()["id"]
-                        break
-                    if r.status not in (503, 408, 429):
-                        self.unanswered.append(f"{key}: {r.status} {r.body[:120]}")
-                        break
-                except (OSError, urllib.error.URLError):
-                    pass
-                if time.monotonic() - t0 > self.RETRY_FOR_S:
-                    self.unanswered.append(f"{key}: no answer in {self.RETRY_FOR_S} s")
-                    break
-                self.retries += 1
-                time.sleep(0.2)
-            time.sleep(0.02)
+        if self.container is None:
+            while not self.done.is_set():
+                self.until_answered(secrets.token_hex(12))
+                time.sleep(0.02)
+            return
+        # Inside the replica: a key drawn per write, printed before the write is sent,
+        # then the answer's status and body; a write whose status never came was cut off.
+        body = json.dumps(self.body("KEY"))
+        script = ('while :; do k=$(head -c 12 /dev/urandom | od -An -tx1 | tr -d " \\n"); echo "@@key $k"; '
+                  'curl -sS -m 5 -o /dev/stdout -w "\\n@@%{http_code}\\n" -X POST '
+                  '-H "Content-Type: application/json" -H "Authorization: Bearer $T" -H "Idempotency-Key: $k" '
+                  '--data-binary "${BODY//KEY/$k}" http://127.0.0.1:8080/v1/calibrations; done')
+        self.proc = subprocess.Popen(
+            ["docker", "exec", "-e", f"T={self.stack.token}", "-e", f"BODY={body}",
+             self.container, "bash", "-c", script], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        key, lines = None, []
+        for line in self.proc.stdout:
+            if line.startswith("@@key "):
+                if key is not None:
+                    self.cut_off.append(key)
+                key, lines = line.split()[1], []
+            elif line.startswith("@@") and key is not None:
+                if line[2:].strip() == "201":
+                    self.answered[key] = json.loads("".join(lines))["id"]
+                else:
+                    self.cut_off.append(key)
+                key = None
+            else:
+                lines.append(line)
+        if key is not None:
+            self.cut_off.append(key)
 
     def stop(self):
         self.done.set()
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
         self.join(timeout=self.RETRY_FOR_S + 15)
+        for key in self.cut_off:
+            self.until_answered(key)
 
     def check(self, checks, case):
         """Exactly one stored calibration per key, the one its answer named."""
         checks.check(not self.unanswered, f"every keyed write was answered 201 in the end", str(self.unanswered[:3]))
-        checks.check(len(self.answered) > 0, f"{len(self.answered)} keyed writes through the balancer")
+        where = f"on {self.container}" if self.container else "through the balancer"
+        checks.check(len(self.answered) > 0, f"{len(self.answered)} keyed writes {where}")
+        if self.container:
+            checks.check(len(self.cut_off) > 0, f"{len(self.cut_off)} keyed writes cut off on {self.container}, "
+                                                f"retried through the balancer")
         wrong = []
         for key, cid in self.answered.items():
             got = self.stack.balancer("GET", f"/v1/calibrations?user=keyed-{key}")
@@ -551,7 +604,10 @@ class KeyedWriter(threading.Thread):
                 wrong.append((key, cid, ids))
         checks.check(not wrong, f"one stored calibration per key, {len(self.answered)} keys, after {self.retries} retries",
                      str(wrong[:3]))
-        checks.figure(case, f"keyed writes: {len(self.answered)} keys retried {self.retries} times in all, "
+        cut = (f", {len(self.cut_off)} cut off on {self.container} and retried elsewhere "
+               f"({self.replayed} answered as replays of what it had stored)") if self.container else ""
+        checks.figure(case, f"keyed writes {where}: {len(self.answered)} keys, {self.retries} attempts refused or dropped "
+                            f"and sent again{cut}, "
                             f"one stored calibration each (no duplicate, none lost)")
 
 
@@ -725,40 +781,39 @@ def test_revoke(stack, checks):
         for r in reps:
             got = stack.on(r, "GET", f"/v1/calibrations/{cid}", auth=False, headers=auth)
             checks.check(got.status == 200, f"its token works on {r}", repr(got))
-        ws = connect(f"ws://127.0.0.1:{stack.port}/v1/calibrations/{cid}/stream",
+        with connect(f"ws://127.0.0.1:{stack.port}/v1/calibrations/{cid}/stream",
                      additional_headers={"Authorization": f"Bearer {token['token']}"},
-                     open_timeout=10, ping_interval=None, close_timeout=5)
-        ws.send(json.dumps({"seq": 1, "s": recording_fist("user-17.6")[0]}))
-        checks.check("angles" in json.loads(ws.recv(timeout=10)), "a stream on it through the balancer answers")
-        held = {r: stack.sessions_open(r) for r in reps}
-        holder = max(held, key=held.get)
-        revoker = next(r for r in reps if r != holder)
-        # The stream is read beside the revocation, so its close is timed as it comes.
-        closed = {}
+                     open_timeout=10, ping_interval=None, close_timeout=5) as ws:
+            ws.send(json.dumps({"seq": 1, "s": recording_fist("user-17.6")[0]}))
+            checks.check("angles" in json.loads(ws.recv(timeout=10)), "a stream on it through the balancer answers")
+            held = {r: stack.sessions_open(r) for r in reps}
+            holder = max(held, key=held.get)
+            revoker = next(r for r in reps if r != holder)
+            # The stream is read beside the revocation, so its close is timed as it comes.
+            closed = {}
 
-        def read_until_closed():
-            try:
-                while True:
-                    ws.recv(timeout=10)
-            except ConnectionClosed as e:
-                closed["code"] = e.rcvd.code if e.rcvd else None
-            except TimeoutError:
-                closed["code"] = "no close within 10 s"
-            closed["at"] = time.monotonic()
+            def read_until_closed():
+                try:
+                    while True:
+                        ws.recv(timeout=10)
+                except ConnectionClosed as e:
+                    closed["code"] = e.rcvd.code if e.rcvd else None
+                except TimeoutError:
+                    closed["code"] = "no close within 10 s"
+                closed["at"] = time.monotonic()
 
-        reader = threading.Thread(target=read_until_closed, daemon=True)
-        reader.start()
-        t0 = time.monotonic()
-        gone = stack.on(revoker, "DELETE", f"/v1/clients/{client_id}/tokens/{token['id']}")
-        answered = time.monotonic()
-        checks.check(gone.status == 204, f"the token revoked through {revoker} (the stream is on {holder})", repr(gone))
-        # Every request looks the token up: each replica's first request after is refused.
-        for r in reps:
-            refused = stack.on(r, "GET", f"/v1/calibrations/{cid}", auth=False, headers=auth)
-            checks.check(refused.status == 403,
-                         f"{r} refuses it on the first request after the revocation: 403", repr(refused))
-        reader.join(timeout=15)
-        ws.close()
+            reader = threading.Thread(target=read_until_closed, daemon=True)
+            reader.start()
+            t0 = time.monotonic()
+            gone = stack.on(revoker, "DELETE", f"/v1/clients/{client_id}/tokens/{token['id']}")
+            answered = time.monotonic()
+            checks.check(gone.status == 204, f"the token revoked through {revoker} (the stream is on {holder})", repr(gone))
+            # Every request looks the token up: each replica's first request after is refused.
+            for r in reps:
+                refused = stack.on(r, "GET", f"/v1/calibrations/{cid}", auth=False, headers=auth)
+                checks.check(refused.status == 403,
+                             f"{r} refuses it on the first request after the revocation: 403", repr(refused))
+            reader.join(timeout=15)
         # Timed from the revocation's answer (its commit came before), and bounded above
         # by the time from sending it.
         after = max(0.0, closed.get("at", float("inf")) - answered)
@@ -803,17 +858,16 @@ def test_kill(stack, checks):
     inside = Writer(stack, container=victim)
     through = Writer(stack)
     keyed = KeyedWriter(stack)
-    inside.start()
-    through.start()
-    keyed.start()
+    keyed_inside = KeyedWriter(stack, container=victim)
+    for w in (inside, through, keyed, keyed_inside):
+        w.start()
     time.sleep(2)
     kill_ms = now_ms()
     run(["docker", "kill", victim])
     checks.ok(f"docker kill {victim} (holding {counts[victim]} sessions)")
     time.sleep(3)
-    inside.stop()
-    through.stop()
-    keyed.stop()
+    for w in (inside, through, keyed, keyed_inside):
+        w.stop()
     rep = load.result(60)
     load_clean(checks, rep, "under the kill")
     drops = rep["interruptions"]
@@ -837,6 +891,7 @@ def test_kill(stack, checks):
     checks.figure("kill", f"writes: {len(inside.acked)} acknowledged by the killed replica, "
              f"{len(through.acked)} through the balancer, none lost")
     keyed.check(checks, "kill")
+    keyed_inside.check(checks, "kill")
 
 
 class Http(threading.Thread):

@@ -40,9 +40,10 @@ export function path(strings, ...values) {
  * Calls the REST API. `body` is sent as JSON (a string is sent as it is). Answers the
  * parsed JSON, or null for 204; throws ApiError otherwise. A refused token is also
  * reported to the onTokenRefused handler, unless `checking` (the sign-in's own check).
+ * `headers` adds the caller's own (an `Idempotency-Key`).
  */
-export async function api(method, url, body, { checking = false } = {}) {
-  const headers = { Accept: 'application/json' };
+export async function api(method, url, body, { checking = false, headers: extra = {} } = {}) {
+  const headers = { Accept: 'application/json', ...extra };
   const t = token.get();
   if (t) headers.Authorization = `Bearer ${t}`;
   let payload;

@@ -8,7 +8,7 @@
 // enrollment card lists the calibration's model motions and enrolls the recording's
 // trials of them into it (docs/enrollment.md).
 
-import { ApiError, api, openStream, path, token } from './api.js';
+import { ApiError, api, openStream, path } from './api.js';
 import { FINGER_NAMES, VIEWS, bounds, drawHand, extent, union } from './hand.js';
 import { HandView, LAYOUTS } from './hand3d.js';
 import { dropZone, errorWords, field, fill, h, messageArea, modeLabel, modeName, motionLabel, num, readJson, say, svg, when } from './ui.js';
@@ -75,40 +75,6 @@ export function heldTrials(cal, motion) {
 /** Answers that may not have reached the server's write: the same request may be sent again. */
 function retryable(err) {
   return !(err instanceof ApiError) || err.status === 0 || err.status === 408 || err.status === 429 || err.status >= 500;
-}
-
-/**
- * A JSON POST with an Idempotency-Key, answered and refused as api() does (api() sends
- * no headers of the caller's): a retry with the same key and body gets the first answer
- * again and the write is done once.
- */
-async function postKeyed(url, body, key) {
-  const headers = { Accept: 'application/json', 'Content-Type': 'application/json', 'Idempotency-Key': key };
-  const t = token.get();
-  if (t) headers.Authorization = `Bearer ${t}`;
-  let res;
-  try {
-    res = await fetch(url, { method: 'POST', headers, body, cache: 'no-store', credentials: 'omit' });
-  } catch (e) {
-    throw new ApiError(0, 'network', `the server could not be reached (${e.message})`);
-  }
-  const text = await res.text();
-  const json = (res.headers.get('content-type') ?? '').includes('json');
-  if (!res.ok) {
-    let code = `http_${res.status}`;
-    let detail = text.trim() || res.statusText;
-    if (json) {
-      try {
-        const problem = JSON.parse(text);
-        code = problem.code ?? code;
-        detail = problem.detail ?? detail;
-      } catch {
-        // Not JSON after all: keep the text.
-      }
-    }
-    throw new ApiError(res.status, code, detail);
-  }
-  return json ? JSON.parse(text) : text;
 }
 
 /** "index MCP": a `[finger, joint]` pair as the server numbers them. */
@@ -607,7 +573,7 @@ export function mount(root, calibrationArg) {
     renderEnroll();
     say(enrollMsg, 'info', `Enrolling ${trials.length} trials…`);
     try {
-      const answer = await postKeyed(url, body, key);
+      const answer = await api('POST', url, body, { headers: { 'Idempotency-Key': key } });
       unanswered = null;
       for (const t of trials) sentTrials.set(`${cal.id}\n${t.motion}`, t.index + 1);
       if (enrollCal?.id === cal.id) enrollCal = answer;
