@@ -1040,8 +1040,10 @@ paths:
       description: |
         The admin erases every calibration of the user; a client erases its own only
         (another client's calibrations of the same user name are not its to see). Live
-        streams of the erased calibrations on this server are closed with 4004. The
-        answer says what was erased; erasing a user with nothing stored erases nothing.
+        streams of the erased calibrations are closed with 4004, at once on this server
+        and within half a second on the others on the same database; they leave no
+        session record. The answer says what was erased; erasing a user with nothing
+        stored erases nothing.
       security: [{ admin: [] }, { client: [] }, {}]
       responses:
         '200':

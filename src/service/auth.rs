@@ -321,16 +321,30 @@ impl Access {
     }
 
     /// One look at the store's principals: whether live stored tokens exist, and the
-    /// tokens revoked since the last look (none the first time), for their streams to
-    /// be closed.
-    pub async fn poll(&self) -> Result<Vec<String>, ServiceError> {
+    /// tokens revoked and calibrations erased since the last look (none the first
+    /// time), for their streams to be closed.
+    pub async fn poll(&self) -> Result<Polled, ServiceError> {
         let since = self.seen_seq.load(Ordering::Acquire);
         let r = self.store.revocations_since(since.max(0)).await?;
         self.stored_tokens
             .store(r.any_live_token, Ordering::Release);
         self.seen_seq.fetch_max(r.seq, Ordering::AcqRel);
-        Ok(if since < 0 { Vec::new() } else { r.token_ids })
+        Ok(if since < 0 {
+            Polled::default()
+        } else {
+            Polled {
+                revoked_tokens: r.token_ids,
+                erased_calibrations: r.erased,
+            }
+        })
     }
+}
+
+/// What a poll found changed on any server since the last.
+#[derive(Debug, Default)]
+pub struct Polled {
+    pub revoked_tokens: Vec<String>,
+    pub erased_calibrations: Vec<String>,
 }
 
 #[cfg(test)]

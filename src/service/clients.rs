@@ -7,7 +7,9 @@
 //! Revocation reaches every server through the store: each polls the principals'
 //! change sequence every [`REVOCATION_POLL`] ([`Service::watch_revocations`]) and
 //! closes the streams opened with a token revoked since, with close code
-//! [`crate::service::sessions::CLOSE_REVOKED`]. Requests need no poll: every one that
+//! [`crate::service::sessions::CLOSE_REVOKED`], and those of calibrations erased since
+//! (`DELETE /v1/users/{user}` bumps the same sequence), with
+//! [`crate::service::sessions::CLOSE_ERASED`]. Requests need no poll: every one that
 //! presents a stored token looks it up.
 use super::audit::action;
 use super::auth::{CONFIGURED_PREFIX, Caller, draw_token, token_digest};
@@ -287,13 +289,37 @@ impl Service {
     /// than at its next poll; revocations made elsewhere that the poll finds are closed
     /// here too. A failed poll is left to the next one.
     async fn look_again(&self) {
-        if let Ok(revoked) = self.access.poll().await {
-            self.sessions.close_for_tokens(&revoked);
+        if let Ok(polled) = self.access.poll().await {
+            self.close_polled(&polled);
         }
     }
 
-    /// Starts the task that polls for revocations made on any server and closes their
-    /// tokens' streams here, until the server shuts down.
+    /// Closes the streams here of what a poll found: tokens revoked (4001) and
+    /// calibrations erased (4004), on this server or another. This server's own
+    /// erasures closed their streams already; closing them again does nothing.
+    fn close_polled(&self, polled: &super::auth::Polled) {
+        let revoked = &polled.revoked_tokens;
+        if !revoked.is_empty() {
+            let closed = self.sessions.close_for_tokens(revoked);
+            tracing::info!(
+                tokens = revoked.len(),
+                closed,
+                "revoked tokens' streams closed"
+            );
+        }
+        let erased = &polled.erased_calibrations;
+        if !erased.is_empty() {
+            let closed = self.sessions.close_for_calibrations(erased);
+            tracing::info!(
+                calibrations = erased.len(),
+                closed,
+                "erased calibrations' streams closed"
+            );
+        }
+    }
+
+    /// Starts the task that polls for revocations and erasures made on any server and
+    /// closes their streams here, until the server shuts down.
     pub fn watch_revocations(&self) {
         let service = self.clone();
         let stop = self.sessions.shutdown_token().clone();
@@ -306,15 +332,7 @@ impl Service {
                     _ = every.tick() => {}
                 }
                 match service.access.poll().await {
-                    Ok(revoked) if !revoked.is_empty() => {
-                        let closed = service.sessions.close_for_tokens(&revoked);
-                        tracing::info!(
-                            tokens = revoked.len(),
-                            closed,
-                            "revoked tokens' streams closed"
-                        );
-                    }
-                    Ok(_) => {}
+                    Ok(polled) => service.close_polled(&polled),
                     Err(e) => {
                         tracing::debug!(error = %crate::error_chain::chain(&e), "revocations could not be read; trying again")
                     }

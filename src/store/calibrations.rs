@@ -181,6 +181,19 @@ impl Store {
                     .execute()
                     .await?;
             }
+            // For every server's poll: the streams of these close there too.
+            if !ids.is_empty() {
+                let seq = super::principals::bump(c).await?;
+                let at = now_rfc3339();
+                for id in &ids {
+                    c.query("INSERT INTO erasures (calibration_id, seq, erased_at) VALUES ($1, $2, $3) ON CONFLICT (calibration_id) DO NOTHING")
+                        .bind(id.as_str())
+                        .bind(seq)
+                        .bind(at.as_str())
+                        .execute()
+                        .await?;
+                }
+            }
             let erased = Erased {
                 user: user.to_string(),
                 calibrations: ids,

@@ -7,6 +7,10 @@ use super::idempotency::{Answering, answer_in};
 use super::{Lock, Store, StoreError};
 use crate::clock::now_rfc3339;
 
+/// How long the ids of erased calibrations are kept for the servers' polls (each
+/// polls twice a second; one started later holds no stream of them).
+pub const ERASURES_KEPT: std::time::Duration = std::time::Duration::from_secs(24 * 3600);
+
 /// Whether any stored token is live, asked by every server at each poll (the open mode
 /// is "no configured client token and no live stored one"); migration 0008's partial
 /// index answers it without reading the revoked tokens kept for the audit.
@@ -76,13 +80,15 @@ pub struct TokenOwner {
 pub struct Revocations {
     pub seq: i64,
     pub token_ids: Vec<String>,
+    /// Calibrations erased since (`DELETE /v1/users/{user}`), whose streams close.
+    pub erased: Vec<String>,
     /// True when some client has a token that is not revoked.
     pub any_live_token: bool,
 }
 
 /// Bumps `auth_state.seq` and returns the new value; the row lock it takes orders
 /// every change to principals by commit.
-async fn bump(c: &mut Lease) -> Result<i64, StoreError> {
+pub(super) async fn bump(c: &mut Lease) -> Result<i64, StoreError> {
     c.query("UPDATE auth_state SET seq = seq + 1 WHERE id = 1")
         .execute()
         .await?;
@@ -352,8 +358,23 @@ impl Store {
         .await
     }
 
-    /// The tokens revoked after sequence number `since`, the sequence number now, and
-    /// whether any live token is left (two indexed reads and a count of live tokens).
+    /// Drops erasures older than [`ERASURES_KEPT`]: every server has polled them by then.
+    pub async fn prune_erasures(&self) -> Result<u64, StoreError> {
+        let Some(cutoff) = std::time::SystemTime::now().checked_sub(ERASURES_KEPT) else {
+            return Ok(0);
+        };
+        let cutoff = humantime::format_rfc3339_millis(cutoff).to_string();
+        self.write(Lock::Rows, async |c| {
+            Ok(c.query("DELETE FROM erasures WHERE erased_at < $1")
+                .bind(cutoff.as_str())
+                .execute()
+                .await?)
+        })
+        .await
+    }
+
+    /// The tokens revoked and the calibrations erased after sequence number `since`,
+    /// the sequence number now, and whether any live token is left (indexed reads).
     pub async fn revocations_since(&self, since: i64) -> Result<Revocations, StoreError> {
         self.read(async |c| {
             let seq: i64 = c
@@ -361,21 +382,32 @@ impl Store {
                 .fetch_one()
                 .await?
                 .get("seq")?;
-            let token_ids = if seq > since {
-                c.query("SELECT id FROM client_tokens WHERE revoked_seq > $1")
+            let (token_ids, erased) = if seq > since {
+                let tokens = c
+                    .query("SELECT id FROM client_tokens WHERE revoked_seq > $1")
                     .bind(since)
                     .fetch_all()
                     .await?
                     .iter()
                     .map(|r| r.get("id"))
-                    .collect::<Result<_, _>>()?
+                    .collect::<Result<_, _>>()?;
+                let erased = c
+                    .query("SELECT calibration_id FROM erasures WHERE seq > $1")
+                    .bind(since)
+                    .fetch_all()
+                    .await?
+                    .iter()
+                    .map(|r| r.get("calibration_id"))
+                    .collect::<Result<_, _>>()?;
+                (tokens, erased)
             } else {
-                Vec::new()
+                (Vec::new(), Vec::new())
             };
             let any_live_token = c.query(ANY_LIVE_TOKEN).fetch_optional().await?.is_some();
             Ok(Revocations {
                 seq,
                 token_ids,
+                erased,
                 any_live_token,
             })
         })

@@ -234,5 +234,8 @@ pub(super) async fn prune_periodically(store: Weak<Inner>, stop: CancellationTok
         if let Err(e) = store.prune_audit().await {
             tracing::warn!(error = %crate::error_chain::chain(&e), "audit entries could not be pruned; trying again later");
         }
+        if let Err(e) = store.prune_erasures().await {
+            tracing::warn!(error = %crate::error_chain::chain(&e), "erasures could not be pruned; trying again later");
+        }
     }
 }

@@ -408,6 +408,18 @@ async fn configured_client_tokens_are_principals_of_their_own() {
     expect_problem(res, 409, "conflict").await;
 }
 
+/// `DELETE /v1/users/{user}` on `server` with `token`, asserting `200`.
+async fn erase_user(server: &TestServer, token: &str, user: &str) {
+    let res = server
+        .client
+        .delete(server.http(&format!("/v1/users/{user}")))
+        .bearer_auth(token)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200);
+}
+
 /// The server's `handfit_session_records_discarded_total`.
 async fn records_discarded(server: &TestServer) -> u64 {
     server
@@ -432,14 +444,7 @@ async fn an_erased_users_stream_closes_with_4004_and_leaves_no_record() {
     answer(&mut ws).await;
 
     let before = records_discarded(&server).await;
-    let res = server
-        .client
-        .delete(server.http(&format!("/v1/users/{user}")))
-        .bearer_auth(&token)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
+    erase_user(&server, &token, &user).await;
     assert_eq!(close_code(&mut ws).await, 4004);
     // The session ended after its calibration was erased: its record is not stored
     // (it would be the erased user's data again), and the server counts it so.
@@ -456,4 +461,38 @@ async fn an_erased_users_stream_closes_with_4004_and_leaves_no_record() {
         assert_ne!(s["calibration_id"], json!(cal), "{s}");
     }
     delete_client(&server, &id).await;
+}
+
+#[tokio::test]
+async fn an_erasure_on_one_server_closes_the_users_streams_on_another() {
+    let Some(a) =
+        TestServer::start_local_only("a second server on the same database file", &[], &[])
+    else {
+        return;
+    };
+    let b = a.sharing_database(&[]);
+    let (id, token, _) = new_client(&a, &unique("eraser")).await;
+    let (_, created) = fixed_calibration(&a, 18.5).await;
+    let base = created["base_persons"][0]["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let user = unique("erased");
+    let cal = calibrate(&a, &token, &user, &base).await;
+    // Another user's stream on b, which the erasure leaves alone.
+    let other = calibrate(&a, &token, &unique("kept"), &base).await;
+    let mut erased_ws = open_stream(&b, &cal, &token).await.unwrap();
+    let mut kept_ws = open_stream(&b, &other, &token).await.unwrap();
+    for ws in [&mut erased_ws, &mut kept_ws] {
+        ws.send(frame()).await.unwrap();
+        answer(ws).await;
+    }
+
+    erase_user(&a, &token, &user).await;
+    // b learns of it at its next poll of the store (every 500 ms).
+    assert_eq!(close_code(&mut erased_ws).await, 4004);
+    kept_ws.send(frame()).await.unwrap();
+    answer(&mut kept_ws).await;
+    kept_ws.close(None).await.unwrap();
+    delete_client(&a, &id).await;
 }
