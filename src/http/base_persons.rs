@@ -7,7 +7,6 @@ use super::limits::Fit;
 use super::{Admin, Client, no_content};
 use crate::estimation::{BasePerson, CovarianceTest, FitDiagnostics, Recording};
 use crate::service::base_persons::{BasePersonInput, HAND_SIZE_MODEL};
-use crate::service::idempotency::Keyed;
 use crate::state::AppState;
 use crate::store::BasePersonRow;
 use axum::extract::{Path, State};
@@ -81,11 +80,9 @@ pub async fn create(
             Some(format!("/v1/base-persons/{}", row.id)),
         )
     };
-    let retry = state.service.retry(&caller.principal, keyed.as_ref());
-    let keyed = retry.as_ref().map(|retry| Keyed {
-        retry,
-        render: &render,
-    });
+    let keyed = state
+        .service
+        .keyed(&caller.principal, keyed.as_ref(), &render);
     let outcome = state
         .service
         .add_base_person(&caller, body.into(), keyed.as_ref())
@@ -100,11 +97,9 @@ pub async fn replace(
     KeyedJson { body, keyed }: KeyedJson<BasePersonBody>,
 ) -> Result<JsonResponse, ApiError> {
     let render = |row: &BasePersonRow| answer(StatusCode::OK, &fields(row), None);
-    let retry = state.service.retry(&caller.principal, keyed.as_ref());
-    let keyed = retry.as_ref().map(|retry| Keyed {
-        retry,
-        render: &render,
-    });
+    let keyed = state
+        .service
+        .keyed(&caller.principal, keyed.as_ref(), &render);
     let outcome = state
         .service
         .replace_base_person(&caller, &id, body.into(), keyed.as_ref())

@@ -15,7 +15,7 @@ use crate::service::calibrations::{
     CalibrationInput, EstimateBatch, EstimatorChoice, NormalizationInput,
 };
 use crate::service::enrollment::TrialInput;
-use crate::service::idempotency::{Answer, Keyed};
+use crate::service::idempotency::Answer;
 use crate::service::limits::client_key;
 use crate::service::output::{ClampedList, Output, Shaped};
 use crate::state::AppState;
@@ -173,11 +173,9 @@ pub async fn create(
             Some(format!("/v1/calibrations/{}", row.id)),
         )
     };
-    let retry = state.service.retry(&caller.principal, keyed.as_ref());
-    let keyed = retry.as_ref().map(|retry| Keyed {
-        retry,
-        render: &render,
-    });
+    let keyed = state
+        .service
+        .keyed(&caller.principal, keyed.as_ref(), &render);
     let outcome = state
         .service
         .create_calibration(&caller, body.into(), keyed.as_ref())
@@ -211,11 +209,9 @@ pub async fn enroll(
             None,
         )
     };
-    let retry = state.service.retry(&caller.principal, keyed.as_ref());
-    let keyed = retry.as_ref().map(|retry| Keyed {
-        retry,
-        render: &render,
-    });
+    let keyed = state
+        .service
+        .keyed(&caller.principal, keyed.as_ref(), &render);
     let outcome = state
         .service
         .enroll_calibration(&caller, &id, body.into_trials(), keyed.as_ref())

@@ -4,7 +4,6 @@ use super::error::ApiError;
 use super::extract::{JsonResponse, Key, KeyedJson, Query, answer, answered};
 use super::{Admin, no_content};
 use crate::service::clients::{ClientView, DrawnToken};
-use crate::service::idempotency::Keyed;
 use crate::state::AppState;
 use crate::store::{AuditQuery, ClientScope};
 use axum::extract::{Path, State};
@@ -34,11 +33,9 @@ pub async fn create(
             Some(format!("/v1/clients/{}", client.id)),
         )
     };
-    let retry = state.service.retry(&caller.principal, keyed.as_ref());
-    let keyed = retry.as_ref().map(|retry| Keyed {
-        retry,
-        render: &render,
-    });
+    let keyed = state
+        .service
+        .keyed(&caller.principal, keyed.as_ref(), &render);
     let outcome = state
         .service
         .create_client(&caller, body.name, body.scope, keyed.as_ref())
@@ -78,11 +75,9 @@ pub async fn draw_token(
     Key(keyed): Key,
 ) -> Result<JsonResponse, ApiError> {
     let render = |token: &DrawnToken| answer(StatusCode::CREATED, token, None);
-    let retry = state.service.retry(&caller.principal, keyed.as_ref());
-    let keyed = retry.as_ref().map(|retry| Keyed {
-        retry,
-        render: &render,
-    });
+    let keyed = state
+        .service
+        .keyed(&caller.principal, keyed.as_ref(), &render);
     let outcome = state
         .service
         .draw_client_token(&caller, &id, keyed.as_ref())

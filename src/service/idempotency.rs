@@ -88,7 +88,7 @@ pub struct Retry {
 
 /// A keyed request with how its transport renders the answer of what it wrote.
 pub struct Keyed<'a, T> {
-    pub retry: &'a Retry,
+    pub retry: Retry,
     pub render: &'a (dyn Fn(&T) -> Answer + Send + Sync),
 }
 
@@ -160,9 +160,18 @@ impl Retry {
 struct OpenFailed(&'static str);
 
 impl Service {
-    /// The retry of a principal's keyed request, when it has a key.
-    pub fn retry(&self, principal: &Principal, request: Option<&KeyedRequest>) -> Option<Retry> {
-        request.map(|r| Retry::new(principal, r, self.idempotency_ttl))
+    /// A principal's keyed request, when it has a key, with how its transport renders
+    /// the answer of what it writes.
+    pub fn keyed<'a, T>(
+        &self,
+        principal: &Principal,
+        request: Option<&KeyedRequest>,
+        render: &'a (dyn Fn(&T) -> Answer + Send + Sync),
+    ) -> Option<Keyed<'a, T>> {
+        request.map(|r| Keyed {
+            retry: Retry::new(principal, r, self.idempotency_ttl),
+            render,
+        })
     }
 
     /// The answer stored for this request, if it was made before.
@@ -182,7 +191,7 @@ impl Service {
         let Some(k) = keyed else {
             return Ok(Begun::Write(None));
         };
-        match self.replay(k.retry).await? {
+        match self.replay(&k.retry).await? {
             Some(answer) => Ok(Begun::Replayed(answer)),
             None => Ok(Begun::Write(Some(Sealer(k)))),
         }
@@ -197,7 +206,7 @@ impl Service {
     ) -> Result<Outcome<T>, ServiceError> {
         match (result, keyed) {
             (Err(ServiceError::Store(StoreError::KeyTaken)), Some(k)) => {
-                match self.replay(k.retry).await? {
+                match self.replay(&k.retry).await? {
                     Some(answer) => Ok(Outcome::Replayed(answer)),
                     // Taken, then expired and pruned in between: it is new again.
                     None => Err(ServiceError::Store(StoreError::KeyTaken)),
