@@ -781,7 +781,11 @@ paths:
                 mode: { $ref: '#/components/schemas/Mode' }
                 enrollment: { oneOf: [{ $ref: '#/components/schemas/Enrollment' }, { type: 'null' }], description: 'With `"mode": "enrolled"` only (and needed by it): the user''s own trials, enrolled into the blend model before it is stored. Frames raw when `normalization` is given, else normalized, like the fist. `null` is the same as leaving it out.' }
                 hand_size_cm: { oneOf: [{ type: number, minimum: 14.5, maximum: 22.5 }, { type: 'null' }], description: 'The user''s measured hand length, wrist crease to the tip of the middle finger, cm: the model is made for it instead of the fist''s estimate. Outside 14.5 to 22.5 cm it is refused (422 `unprocessable_input`). `null` is the same as leaving it out.' }
+                owner: { oneOf: [{ type: string }, { type: 'null' }], description: 'The client the calibration is made for, by its id in `GET /v1/clients` (a stored client or `config:<name>`): it is then that client''s to see and stream, as if the client had made it. The admin only (a client may name itself; another owner is 403 `forbidden`); an id that is no client, or a deleted one, is 400 `invalid_input`. Absent or `null`: the caller''s own.' }
             examples:
+              for_a_client:
+                summary: Made by the admin for a stored client (a headset), whose calibration it is.
+                value: { user: subject-7, fist: [[140.0, 145.0, 150.0, 155.0, 160.0]], owner: CLIENT_ID }
               personalized:
                 summary: Normalized frames, personalized model.
                 value: { user: subject-4, fist: [[140.0, 145.0, 150.0, 155.0, 160.0], [141.0, 146.5, 150.5, 154.0, 161.0]], mode: personalized }

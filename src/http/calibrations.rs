@@ -67,6 +67,9 @@ pub struct CalibrationBody {
     /// The user's own trials, for mode `"enrolled"`.
     #[serde(default)]
     enrollment: Option<EnrollmentBody>,
+    /// The client it is made for (admin only); absent: the caller.
+    #[serde(default)]
+    owner: Option<String>,
 }
 
 fn blend() -> CalibrationMode {
@@ -116,6 +119,7 @@ impl From<CalibrationBody> for CalibrationInput {
             mode: b.mode,
             hand_size_cm: b.hand_size_cm,
             enrollment: b.enrollment.map(EnrollmentBody::into_trials),
+            owner: b.owner,
         }
     }
 }

@@ -106,6 +106,10 @@ pub struct CalibrationInput {
     /// The user's own trials, for mode `enrolled` (and only for it): enrolled into the
     /// blend model before it is stored. Frames raw or normalized like the fist.
     pub enrollment: Option<Vec<TrialInput>>,
+    /// The client the calibration is made for (its id, as `GET /v1/clients` lists
+    /// it): the admin's only, so that a calibration made in the panel can be a
+    /// headset's own. `None`: the caller's.
+    pub owner: Option<String>,
 }
 
 /// A calibration ready to estimate with: its model prepared (covariances factorized)
@@ -358,6 +362,7 @@ impl Service {
         answering: Option<Answering<'_, CalibrationRow>>,
     ) -> Result<CalibrationRow, ServiceError> {
         let user = Name::parse("user", input.user)?;
+        let owner = self.owner_for(caller, input.owner).await?;
         if input.fist.is_empty() || input.fist.len() > MAX_FIST_FRAMES {
             return Err(ServiceError::invalid(format!(
                 "fist has {} frames; it needs 1 to {MAX_FIST_FRAMES}",
@@ -429,9 +434,13 @@ impl Service {
             })
             .collect::<Result<Vec<_>, ServiceError>>()?;
         super::check_finite("the generated model", &(&model, &used))?;
-        let entry = entry
-            .clone()
-            .with_detail(serde_json::json!({"user": user.as_str()}));
+        // The owner is named when it is not the caller (the admin's for a client).
+        let entry = entry.clone().with_detail(match &owner {
+            Some(owner) if caller.principal.id.as_ref() != Some(owner) => {
+                serde_json::json!({"user": user.as_str(), "owner": owner})
+            }
+            _ => serde_json::json!({"user": user.as_str()}),
+        });
         let row = self
             .store
             .insert_calibration(
@@ -441,7 +450,7 @@ impl Service {
                     base_persons: used,
                     model,
                     normalization,
-                    owner: caller.principal.id.clone(),
+                    owner,
                 },
                 &entry,
                 answering,
@@ -450,6 +459,35 @@ impl Service {
         tracing::info!(id = %row.id, user = %row.user, hand_size_cm = row.hand_size_cm, "calibration stored");
         // What was stored, read back, so POST and GET agree to the last bit.
         self.calibration(&caller.principal, &row.id).await
+    }
+
+    /// The owner to store for a calibration made by `caller`: the caller's own id,
+    /// or the client named by `owner`, which only the admin may name (a client may
+    /// name itself) and which must exist and not be deleted.
+    async fn owner_for(
+        &self,
+        caller: &Caller,
+        owner: Option<String>,
+    ) -> Result<Option<String>, ServiceError> {
+        let Some(owner) = owner else {
+            return Ok(caller.principal.id.clone());
+        };
+        if caller.principal.id.as_deref() == Some(owner.as_str()) {
+            return Ok(Some(owner));
+        }
+        if !caller.principal.is_admin() {
+            return Err(ServiceError::Forbidden(
+                "only the admin makes a calibration for another client; leave `owner` out to make it your own".into(),
+            ));
+        }
+        match self.client(&owner).await {
+            Ok(client) => Ok(Some(client.id)),
+            Err(ServiceError::NotFound { .. }) => Err(ServiceError::invalid(format!(
+                "owner: no client with id {} (GET /v1/clients lists them)",
+                crate::problem::echo(&owner)
+            ))),
+            Err(e) => Err(e),
+        }
     }
 
     /// A calibration the principal may see: one it does not is answered as one that

@@ -317,6 +317,15 @@ def test_create_open_filter_and_delete_calibrations(server, driver, console):
 
 
 # Each calibration mode of the server, as it goes on the wire and as the panel labels it.
+def create_from_form(driver, form, user):
+    """Fills the new-calibration form's fist from a recording file, creates it, and
+    waits for it to open."""
+    css(driver, "#cal-file").send_keys(str(PROFILES / "user-19.1.recording.json"))
+    wait(driver, lambda d: d.find_element(By.NAME, "fist").get_attribute("value").startswith("[["), what="the fist")
+    form.find_element(By.XPATH, ".//button[text()='Create calibration']").click()
+    wait(driver, lambda d: user in d.find_element(By.CSS_SELECTOR, "#calibration-detail h2").text, timeout=30, what="the new calibration")
+
+
 MODES = [
     ("blend", None, "blend"),
     ("personalized", None, "personalized"),
@@ -345,10 +354,7 @@ def test_each_mode_is_created_from_the_form_and_labelled_alike_everywhere(server
         wait(driver, lambda d: [o for o in Select(fixed).options if o.get_attribute("value") == bp["id"]], what="the base persons")
         Select(fixed).select_by_value(bp["id"])
         want = {"fixed": bp["id"]}
-    css(driver, "#cal-file").send_keys(str(PROFILES / "user-19.1.recording.json"))
-    wait(driver, lambda d: d.find_element(By.NAME, "fist").get_attribute("value").startswith("[["), what="the fist")
-    form.find_element(By.XPATH, ".//button[text()='Create calibration']").click()
-    wait(driver, lambda d: user in d.find_element(By.CSS_SELECTOR, "#calibration-detail h2").text, timeout=30, what="the new calibration")
+    create_from_form(driver, form, user)
     stored = server.ok("GET", f"/v1/calibrations?user={user}")["calibrations"]
     assert len(stored) == 1 and stored[0]["mode"] == want, stored
     cal_id = stored[0]["id"]
@@ -366,6 +372,32 @@ def test_each_mode_is_created_from_the_form_and_labelled_alike_everywhere(server
     calibration = wait(driver, lambda d: [o for o in Select(d.find_element(By.NAME, "calibration")).options if o.get_attribute("value") == cal_id], what="the calibrations")[0]
     assert calibration.is_selected()
     assert calibration.text.split(" · ")[2] == label, calibration.text
+
+
+def test_a_calibration_is_made_for_a_client_from_the_form(server, driver, console):
+    name = f"headset-{uuid.uuid4().hex[:8]}"
+    made = server.ok("POST", "/v1/clients", {"name": name})
+    client_id, token = made["client"]["id"], made["token"]["token"]
+    user = f"browser-for-{name}"
+    try:
+        go(driver, server, "calibrations")
+        driver.refresh()  # the clients listed now, in a fresh form
+        form = wait(driver, lambda d: d.find_elements(By.CSS_SELECTOR, 'form[aria-labelledby="cal-new-title"]'), what="the form")[0]
+        form.find_element(By.NAME, "user").send_keys(user)
+        owner = Select(form.find_element(By.NAME, "owner"))
+        wait(driver, lambda d: [o for o in owner.options if o.get_attribute("value") == client_id], what="the client")
+        assert owner.first_selected_option.get_attribute("value") == "", "the admin's own by default"
+        owner.select_by_value(client_id)
+        create_from_form(driver, form, user)
+        stored = server.ok("GET", f"/v1/calibrations?user={user}")["calibrations"]
+        assert len(stored) == 1 and stored[0]["owner"] == client_id, stored
+        # It is the client's: its own token lists it.
+        status, mine, _ = server.call("GET", f"/v1/calibrations?user={user}", token=token)
+        assert status == 200 and [c["id"] for c in mine["calibrations"]] == [stored[0]["id"]], mine
+    finally:
+        for c in server.ok("GET", f"/v1/calibrations?user={user}")["calibrations"]:
+            server.ok("DELETE", f"/v1/calibrations/{c['id']}")
+        server.ok("DELETE", f"/v1/clients/{client_id}")
 
 
 def test_hand_size_chart_shows_base_persons_users_and_the_line(server, driver, console):

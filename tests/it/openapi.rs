@@ -99,14 +99,7 @@ async fn fit_in(server: &TestServer, mut body: Value) -> Value {
         let Some(person) = body.get_mut(key) else {
             continue;
         };
-        let stored: Value = server
-            .get("/v1/base-persons")
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let stored = server.get_json("/v1/base-persons").await;
         let name = person["name"].as_str().unwrap().to_string();
         if stored["base_persons"]
             .as_array()
@@ -152,6 +145,17 @@ async fn every_request_example_is_accepted() {
     let cal: Value = resp.json().await.unwrap();
     let cal_id = cal["id"].as_str().unwrap().to_string();
 
+    // A stored client for an owner.
+    let resp = server
+        .admin(Method::POST, "/v1/clients")
+        .json(&json!({ "name": unique("spec-client") }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 201);
+    let client: Value = resp.json().await.unwrap();
+    let client_id = client["client"]["id"].as_str().unwrap().to_string();
+
     let spec = spec();
     let mut tried = 0;
     for (path, item) in spec["paths"].as_object().unwrap() {
@@ -172,7 +176,8 @@ async fn every_request_example_is_accepted() {
             for (name, example) in examples {
                 let body = example["value"]
                     .to_string()
-                    .replace("BASE_PERSON_ID", &base_ids[1]);
+                    .replace("BASE_PERSON_ID", &base_ids[1])
+                    .replace("CLIENT_ID", &client_id);
                 let body = fit_in(&server, serde_json::from_str(&body).unwrap())
                     .await
                     .to_string();
@@ -195,4 +200,10 @@ async fn every_request_example_is_accepted() {
         }
     }
     assert!(tried >= 6, "only {tried} request examples found");
+    let resp = server
+        .admin(Method::DELETE, &format!("/v1/clients/{client_id}"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 204);
 }

@@ -496,3 +496,63 @@ async fn an_erasure_on_one_server_closes_the_users_streams_on_another() {
     kept_ws.close(None).await.unwrap();
     delete_client(&a, &id).await;
 }
+
+#[tokio::test]
+async fn the_admin_makes_a_calibration_for_a_client_and_only_the_admin_may() {
+    let server = TestServer::start();
+    let (a_id, a, _) = new_client(&server, &unique("owner-a")).await;
+    let (b_id, b, _) = new_client(&server, &unique("owner-b")).await;
+    let (_, created) = fixed_calibration(&server, 18.5).await;
+    let base = created["base_persons"][0]["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let body = |owner: &str| json!({ "user": unique("for-b"), "fist": formula_fist(18.0), "mode": { "fixed": base }, "owner": owner });
+    let post = |token: &str, body: Value| {
+        server
+            .post("/v1/calibrations")
+            .bearer_auth(token)
+            .json(&body)
+            .send()
+    };
+
+    // Made by the admin for B: B's to see and stream, not A's.
+    let res = post(&server.admin_token, body(&b_id)).await.unwrap();
+    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
+    let made: Value = res.json().await.unwrap();
+    let cal = made["id"].as_str().unwrap().to_string();
+    assert_eq!(made["owner"], json!(b_id));
+    assert!(list_ids(&server, &b, "").await.contains(&cal));
+    assert!(!list_ids(&server, &a, "").await.contains(&cal));
+    let mut ws = open_stream(&server, &cal, &b).await.unwrap();
+    ws.send(frame()).await.unwrap();
+    answer(&mut ws).await;
+    ws.close(None).await.unwrap();
+    assert_eq!(open_stream(&server, &cal, &a).await.err(), Some(404));
+    let entries = audit(&server, &format!("object={cal}")).await;
+    assert_eq!(entries[0]["detail"]["owner"], json!(b_id), "{entries:?}");
+
+    // A client may name itself, and no other.
+    let res = post(&a, body(&a_id)).await.unwrap();
+    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
+    let res = post(&a, body(&b_id)).await.unwrap();
+    let p = expect_problem(res, 403, "forbidden").await;
+    assert!(
+        p["detail"].as_str().unwrap().contains("only the admin"),
+        "{p}"
+    );
+    // An owner that is no client, or a deleted one, is named.
+    delete_client(&server, &a_id).await;
+    for gone in ["no-such-client", a_id.as_str()] {
+        let res = post(&server.admin_token, body(gone)).await.unwrap();
+        let p = expect_problem(res, 400, "invalid_input").await;
+        assert!(
+            p["detail"]
+                .as_str()
+                .unwrap()
+                .contains(&format!("owner: no client with id {gone}")),
+            "{p}"
+        );
+    }
+    delete_client(&server, &b_id).await;
+}

@@ -49,6 +49,8 @@ export function mount(root, openId) {
   const detail = h('section', { class: 'card', hidden: true, id: 'calibration-detail', 'aria-live': 'polite' });
   let names = new Map();
   let basePersons = [];
+  // The principals a calibration can be made for (GET /v1/clients).
+  let clientList = [];
   // Principal id → name, for the owners.
   let owners = new Map();
   // The rows listed, by id: one calibration's own answer does not say its owner.
@@ -110,11 +112,13 @@ export function mount(root, openId) {
         api('GET', '/v1/clients'),
       ]);
       basePersons = bps;
+      clientList = clients;
       owners = new Map(clients.map((p) => [p.id, p.deleted_at ? `${p.name} (deleted)` : p.name]));
       names = new Map(bps.map((p) => [p.id, p.name]));
       listed = new Map(calibrations.map((c) => [c.id, c]));
       table.setRows(calibrations);
       fillFixedChoices();
+      fillOwnerChoices();
       const n = calibrations.length;
       say(listMsg, 'info', user ? `${n} calibration${n === 1 ? '' : 's'} of “${user}”.` : '');
     } catch (err) {
@@ -261,6 +265,8 @@ export function mount(root, openId) {
   const createMsg = messageArea();
   const modeSelect = field('Mode', { name: 'mode' }, 'select');
   const fixedSelect = field('Base person (fixed mode)', { name: 'fixed', disabled: true }, 'select');
+  // Made for a client (a headset): it is then that client's to see and stream.
+  const ownerSelect = field('For client', { name: 'owner' }, 'select');
   const fist = field(
     'Fist frames (JSON: [5 numbers] or a list of them, thumb first)',
     { name: 'fist', rows: 4, required: true, spellcheck: 'false', placeholder: '[[180.0, 255.0, 255.0, 245.0, 243.0]]' },
@@ -290,7 +296,7 @@ export function mount(root, openId) {
       {},
       'One clenched fist of the user, pasted, or dropped as a file: a recording file gives its fist (normalized), a calibration body gives its fist and normalization.',
     ),
-    h('div', { class: 'row' }, field('User', { name: 'user', required: true, autocomplete: 'off' }), modeSelect, fixedSelect),
+    h('div', { class: 'row' }, field('User', { name: 'user', required: true, autocomplete: 'off' }), modeSelect, fixedSelect, ownerSelect),
     fist,
     dropZone({ label: 'Fist from a file (JSON)', id: 'cal-file', onFile: (f) => fromFile(f) }),
     h('div', { class: 'check' }, rawBox, h('label', { for: 'cal-raw' }, 'Raw frames (0 to 4095): the server normalizes them')),
@@ -306,6 +312,18 @@ export function mount(root, openId) {
     const keep = sel.value;
     fill(sel, basePersons.map((p) => h('option', { value: p.id }, `${p.name} (${num(p.hand_size_cm, 2)} cm)`)));
     if (keep) sel.value = keep;
+  }
+
+  /** The admin (the panel's own), then every client not deleted, by name. */
+  function fillOwnerChoices() {
+    const sel = form.elements.owner;
+    const keep = sel.value;
+    fill(
+      sel,
+      h('option', { value: '' }, 'none: the admin’s own'),
+      clientList.filter((c) => c.id !== 'config:admin' && !c.deleted_at).map((c) => h('option', { value: c.id }, `${c.name}${c.configured ? ' (configured)' : ''}`)),
+    );
+    if (keep && [...sel.options].some((o) => o.value === keep)) sel.value = keep;
   }
 
   function sync() {
@@ -351,6 +369,7 @@ export function mount(root, openId) {
     try {
       body = { user: form.elements.user.value, fist: parseFist(form.elements.fist.value) };
       body.mode = modeValue(form.elements.mode.value, form.elements.fixed.value);
+      if (form.elements.owner.value) body.owner = form.elements.owner.value;
       if (rawBox.checked) {
         if (form.elements.normMethod.value === 'samples') {
           body.normalization = {
