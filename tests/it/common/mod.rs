@@ -159,6 +159,21 @@ impl TestServer {
         format!("{}{}", self.url.replacen("http", "ws", 1), path)
     }
 
+    /// `--fit-rate 0` and `--estimate-rate 0`, each unless the test's flags set it.
+    fn limits_off(&self) -> Vec<&'static str> {
+        let mut off = Vec::new();
+        for flag in ["--fit-rate", "--estimate-rate"] {
+            if !self
+                .args
+                .iter()
+                .any(|a| a == flag || a.starts_with(&format!("{flag}=")))
+            {
+                off.extend([flag, "0"]);
+            }
+        }
+        off
+    }
+
     pub fn http(&self, path: &str) -> String {
         format!("{}{}", self.url, path)
     }
@@ -176,6 +191,11 @@ impl TestServer {
                 ADMIN_TOKEN,
             ])
             .args(&self.args)
+            // As a server started elsewhere must run (above): the per-client rate
+            // limits off, unless the test sets them (tests/it/limits.rs). The suite is
+            // one client writing at the machine's speed; with the limits on, how many
+            // writes a test made before its 31st fit would decide whether it passed.
+            .args(self.limits_off())
             .env_remove("HANDFIT_ADDR")
             .env_remove("HANDFIT_DATABASE_URL")
             .env_remove("HANDFIT_ADMIN_TOKEN")
