@@ -8,8 +8,8 @@ CREATE INDEX client_tokens_live ON client_tokens (id) WHERE revoked_at IS NULL;
 -- The calibrations erased by `DELETE /v1/users/{user}`, with the `auth_state.seq` the
 -- erasure bumped, so that every server closes its streams of them (close code 4004),
 -- not only the one that erased them. Only the id is kept (drawn at random: nothing of
--- the user), and only for a day: a server polls twice a second, and one started later
--- has no stream of them.
+-- the user), and only for ten minutes: a server polls twice a second, and one started
+-- later has no stream of them.
 CREATE TABLE erasures (
     calibration_id  TEXT PRIMARY KEY NOT NULL,
     seq             INTEGER NOT NULL,

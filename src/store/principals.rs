@@ -7,9 +7,12 @@ use super::idempotency::{Answering, answer_in};
 use super::{Lock, Store, StoreError};
 use crate::clock::now_rfc3339;
 
-/// How long the ids of erased calibrations are kept for the servers' polls (each
-/// polls twice a second; one started later holds no stream of them).
-pub const ERASURES_KEPT: std::time::Duration = std::time::Duration::from_secs(24 * 3600);
+/// How long the ids of erased calibrations are kept for the servers' polls. Decision:
+/// ten minutes. Each server polls twice a second, and one started later holds no stream
+/// of them; a server cut off from the database for longer would not close its streams
+/// of them (their records are not stored either way: `record_session`), and the table
+/// stays at ten minutes' erasures.
+pub const ERASURES_KEPT: std::time::Duration = std::time::Duration::from_secs(10 * 60);
 
 /// Whether any stored token is live, asked by every server at each poll (the open mode
 /// is "no configured client token and no live stored one"); migration 0008's partial

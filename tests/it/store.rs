@@ -658,3 +658,29 @@ async fn an_unreachable_database_is_named_and_a_lost_one_is_unavailable() {
     assert_eq!(store.count_base_persons().await.unwrap(), 2);
     store.close().await;
 }
+
+#[tokio::test]
+async fn erasures_are_kept_for_the_polls_then_pruned() {
+    let dir = tempfile::tempdir().unwrap();
+    let url = format!("sqlite://{}", dir.path().join("e.db").display());
+    let store = Store::open(&url).await.unwrap();
+    let cal = a_calibration(&store).await;
+    let erased = store.erase_user("u", None, &audit()).await.unwrap();
+    assert_eq!(erased.calibrations, [cal.clone()]);
+    // Recent: kept, for every server's next poll.
+    assert_eq!(store.prune_erasures().await.unwrap(), 0);
+    let pool = sqlx::SqlitePool::connect(&url).await.unwrap();
+    let seen: Vec<String> = sqlx::query_scalar("SELECT calibration_id FROM erasures")
+        .fetch_all(&pool)
+        .await
+        .unwrap();
+    assert_eq!(seen, [cal]);
+    // Older than the polls need: pruned.
+    sqlx::query("UPDATE erasures SET erased_at = '2000-01-01T00:00:00.000Z'")
+        .execute(&pool)
+        .await
+        .unwrap();
+    assert_eq!(store.prune_erasures().await.unwrap(), 1);
+    pool.close().await;
+    store.close().await;
+}
