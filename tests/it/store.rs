@@ -666,7 +666,7 @@ async fn erasures_are_kept_for_the_polls_then_pruned() {
     let store = Store::open(&url).await.unwrap();
     let cal = a_calibration(&store).await;
     let erased = store.erase_user("u", None, &audit()).await.unwrap();
-    assert_eq!(erased.calibrations, [cal.clone()]);
+    assert_eq!(erased.calibrations, std::slice::from_ref(&cal));
     // Recent: kept, for every server's next poll.
     assert_eq!(store.prune_erasures().await.unwrap(), 0);
     let pool = sqlx::SqlitePool::connect(&url).await.unwrap();
