@@ -5,18 +5,16 @@
 //! ([`Store::audit_refusal`]). Entries are pruned to their own [`Retention`] with the
 //! session records.
 use super::conn::Lease;
+use super::sessions::{PRUNE_BATCH, in_batches};
 use super::{Lock, Retention, Store, StoreError};
 use crate::clock::now_rfc3339;
-use std::time::{Duration, SystemTime};
+use std::time::Duration;
 
 /// The default retention of audit entries: a year, at most ten million.
 pub const AUDIT_RETENTION: Retention = Retention {
     max_age: Duration::from_secs(365 * 24 * 3600),
     max_rows: 10_000_000,
 };
-
-/// Rows deleted per transaction when pruning.
-const PRUNE_BATCH: i64 = 5000;
 
 /// Who acts and from where, as the service knows it; `principal` is `None` for the
 /// anonymous client of the open mode.
@@ -166,50 +164,30 @@ impl Store {
     /// Deletes the entries the audit retention does not keep (older than its age, then
     /// the oldest past its rows), in batches; how many.
     pub async fn prune_audit(&self) -> Result<u64, StoreError> {
-        let Retention { max_age, max_rows } = self.inner.audit_retention;
+        let retention = self.inner.audit_retention;
         let mut deleted = 0;
-        if let Some(cutoff) = SystemTime::now()
-            .checked_sub(max_age)
-            .filter(|t| *t > SystemTime::UNIX_EPOCH)
-            .map(|t| humantime::format_rfc3339_millis(t).to_string())
-        {
-            loop {
-                let n = self
-                    .write(Lock::Rows, async |c| {
-                        Ok(c.query(
-                            "DELETE FROM audit WHERE seq IN (SELECT seq FROM audit WHERE at < $1 ORDER BY seq LIMIT $2)",
-                        )
-                        .bind(cutoff.as_str())
-                        .bind(PRUNE_BATCH)
-                        .execute()
-                        .await?)
-                    })
-                    .await?;
-                deleted += n;
-                if n < PRUNE_BATCH as u64 {
-                    break;
-                }
-            }
+        if let Some(cutoff) = retention.cutoff() {
+            deleted += self
+                .delete_older(
+                    "DELETE FROM audit WHERE seq IN (SELECT seq FROM audit WHERE at < $1 ORDER BY seq LIMIT $2)",
+                    &cutoff,
+                )
+                .await?;
         }
         // Sequence numbers grow with time: keep the `max_rows` largest.
-        let keep = i64::try_from(max_rows.max(1) - 1).unwrap_or(i64::MAX);
-        loop {
-            let n = self
-                .write(Lock::Rows, async |c| {
-                    Ok(c.query(
-                        "DELETE FROM audit WHERE seq IN (SELECT seq FROM audit WHERE seq < (SELECT seq FROM audit ORDER BY seq DESC LIMIT 1 OFFSET $1) ORDER BY seq LIMIT $2)",
-                    )
-                    .bind(keep)
-                    .bind(PRUNE_BATCH)
-                    .execute()
-                    .await?)
-                })
-                .await?;
-            deleted += n;
-            if n < PRUNE_BATCH as u64 {
-                break;
-            }
-        }
+        let keep = i64::try_from(retention.max_rows.max(1) - 1).unwrap_or(i64::MAX);
+        deleted += in_batches(|| {
+            self.write(Lock::Rows, async move |c| {
+                Ok(c.query(
+                    "DELETE FROM audit WHERE seq IN (SELECT seq FROM audit WHERE seq < (SELECT seq FROM audit ORDER BY seq DESC LIMIT 1 OFFSET $1) ORDER BY seq LIMIT $2)",
+                )
+                .bind(keep)
+                .bind(PRUNE_BATCH)
+                .execute()
+                .await?)
+            })
+        })
+        .await?;
         if deleted > 0 {
             tracing::info!(deleted, "audit entries pruned to the retention");
         }

@@ -363,10 +363,13 @@ impl Store {
 
     /// Drops erasures older than [`ERASURES_KEPT`]: every server has polled them by then.
     pub async fn prune_erasures(&self) -> Result<u64, StoreError> {
-        let Some(cutoff) = std::time::SystemTime::now().checked_sub(ERASURES_KEPT) else {
+        let kept = super::Retention {
+            max_age: ERASURES_KEPT,
+            max_rows: u64::MAX,
+        };
+        let Some(cutoff) = kept.cutoff() else {
             return Ok(0);
         };
-        let cutoff = humantime::format_rfc3339_millis(cutoff).to_string();
         self.write(Lock::Rows, async |c| {
             Ok(c.query("DELETE FROM erasures WHERE erased_at < $1")
                 .bind(cutoff.as_str())

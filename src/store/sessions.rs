@@ -6,8 +6,25 @@ use tokio_util::sync::CancellationToken;
 
 /// How often session records are pruned to the retention.
 const PRUNE_EVERY: Duration = Duration::from_secs(60);
-/// Rows deleted per transaction when pruning, so the write lock is held briefly.
-const PRUNE_BATCH: i64 = 5000;
+/// Rows deleted per transaction when pruning (session records, audit entries), so the
+/// write lock is held briefly.
+pub(super) const PRUNE_BATCH: i64 = 5000;
+
+/// Runs `batch`, a delete of at most [`PRUNE_BATCH`] rows, until one deletes fewer;
+/// how many it deleted in all.
+pub(super) async fn in_batches<F>(batch: impl Fn() -> F) -> Result<u64, StoreError>
+where
+    F: Future<Output = Result<u64, StoreError>>,
+{
+    let mut deleted = 0;
+    loop {
+        let n = batch().await?;
+        deleted += n;
+        if n < PRUNE_BATCH as u64 {
+            return Ok(deleted);
+        }
+    }
+}
 
 /// How many finished sessions' records are kept, and for how long.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -23,6 +40,15 @@ impl Retention {
         max_age: Duration::from_secs(30 * 24 * 3600),
         max_rows: 100_000,
     };
+
+    /// The time `max_age` ago as the stores write times (RFC 3339, UTC, milliseconds):
+    /// what is older goes. `None` when that is before 1970, so nothing is too old.
+    pub(super) fn cutoff(&self) -> Option<String> {
+        SystemTime::now()
+            .checked_sub(self.max_age)
+            .filter(|t| *t > SystemTime::UNIX_EPOCH)
+            .map(|t| humantime::format_rfc3339_millis(t).to_string())
+    }
 }
 
 impl Default for Retention {
@@ -57,6 +83,26 @@ pub enum Recorded {
 }
 
 impl Store {
+    /// Runs `sql`, a delete of at most `$2` rows older than `$1` (`cutoff`, a time as
+    /// the stores write them), with [`PRUNE_BATCH`] rows at a time until fewer are
+    /// left; how many it deleted.
+    pub(super) async fn delete_older(
+        &self,
+        sql: &'static str,
+        cutoff: &str,
+    ) -> Result<u64, StoreError> {
+        in_batches(|| {
+            self.write(Lock::Rows, async move |c| {
+                Ok(c.query(sql)
+                    .bind(cutoff)
+                    .bind(PRUNE_BATCH)
+                    .execute()
+                    .await?)
+            })
+        })
+        .await
+    }
+
     /// Stores a finished session's record, while its calibration is stored. Writing
     /// the same record again (a retry after an answer that was lost) stores it once.
     ///
@@ -149,33 +195,18 @@ impl Store {
     /// before `max_age` ago, then the oldest past `max_rows`. Returns how many. Runs
     /// every minute by itself; in batches, so other writes wait little.
     pub async fn prune_sessions(&self) -> Result<u64, StoreError> {
-        let Retention { max_age, max_rows } = self.inner.retention;
-        let cutoff = SystemTime::now()
-            .checked_sub(max_age)
-            .filter(|t| *t > SystemTime::UNIX_EPOCH)
-            .map(|t| humantime::format_rfc3339_millis(t).to_string());
+        let retention = self.inner.retention;
         let mut deleted = 0;
-        if let Some(cutoff) = cutoff {
-            loop {
-                let n = self
-                    .write(Lock::Rows, async |c| {
-                        Ok(c.query(
-                            "DELETE FROM sessions WHERE id IN (SELECT id FROM sessions WHERE ended_at < $1 ORDER BY ended_at LIMIT $2)",
-                        )
-                        .bind(cutoff.as_str())
-                        .bind(PRUNE_BATCH)
-                        .execute()
-                        .await?)
-                    })
-                    .await?;
-                deleted += n;
-                if n < PRUNE_BATCH as u64 {
-                    break;
-                }
-            }
+        if let Some(cutoff) = retention.cutoff() {
+            deleted += self
+                .delete_older(
+                    "DELETE FROM sessions WHERE id IN (SELECT id FROM sessions WHERE ended_at < $1 ORDER BY ended_at LIMIT $2)",
+                    &cutoff,
+                )
+                .await?;
         }
         // The oldest record kept: the `max_rows`-th newest.
-        let keep = i64::try_from(max_rows.max(1) - 1).unwrap_or(i64::MAX);
+        let keep = i64::try_from(retention.max_rows.max(1) - 1).unwrap_or(i64::MAX);
         loop {
             let oldest = self
                 .read(async |c| {

@@ -684,3 +684,82 @@ async fn erasures_are_kept_for_the_polls_then_pruned() {
     pool.close().await;
     store.close().await;
 }
+
+#[tokio::test]
+async fn audit_entries_are_kept_to_their_retention() {
+    for db in fresh().await {
+        let b = db.backend;
+        let store = Store::open_with_retentions(
+            &db.url,
+            Retention::DEFAULT,
+            Retention {
+                max_age: Duration::from_secs(3600),
+                max_rows: 3,
+            },
+        )
+        .await
+        .unwrap();
+        // Four entries: a base person's and three calibrations'.
+        let cal = a_calibration(&store).await;
+        let base = store
+            .get_calibration(&cal)
+            .await
+            .unwrap()
+            .unwrap()
+            .base_persons[0]
+            .id
+            .clone();
+        for user in ["u2", "u3"] {
+            store
+                .insert_calibration(
+                    calibration(&profile("x", 18.0), &base, user),
+                    &audit(),
+                    None,
+                )
+                .await
+                .unwrap();
+        }
+        let all = |store: &Store| {
+            let store = store.clone();
+            async move {
+                store
+                    .list_audit(&handfit::store::AuditQuery {
+                        before: None,
+                        principal: None,
+                        action: None,
+                        object: None,
+                        limit: 100,
+                    })
+                    .await
+                    .unwrap()
+                    .into_iter()
+                    .map(|e| e.seq)
+                    .collect::<Vec<i64>>()
+            }
+        };
+        let written = all(&store).await;
+        // (The store's own task may have pruned some already.)
+        store.prune_audit().await.unwrap();
+        let kept = all(&store).await;
+        assert_eq!(kept.len(), 3, "{b}: {kept:?} of {written:?}");
+        let mut newest = written.clone();
+        newest.sort_unstable_by(|x, y| y.cmp(x));
+        newest.truncate(3);
+        assert_eq!(kept, newest, "{b}: the three newest, newest first");
+        assert_eq!(store.prune_audit().await.unwrap(), 0, "{b}");
+
+        if b == "sqlite" {
+            // Older than the retention's age: pruned, whatever the rows.
+            let pool = sqlx::SqlitePool::connect(&db.url).await.unwrap();
+            sqlx::query("UPDATE audit SET at = '2000-01-01T00:00:00.000Z' WHERE seq = $1")
+                .bind(kept[2])
+                .execute(&pool)
+                .await
+                .unwrap();
+            pool.close().await;
+            assert_eq!(store.prune_audit().await.unwrap(), 1);
+            assert_eq!(all(&store).await, kept[..2]);
+        }
+        store.close().await;
+    }
+}
