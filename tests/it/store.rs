@@ -680,7 +680,14 @@ async fn erasures_are_kept_for_the_polls_then_pruned() {
         .execute(&pool)
         .await
         .unwrap();
-    assert_eq!(store.prune_erasures().await.unwrap(), 1);
+    // The store's own task may prune it first (its first pass runs at open, alongside
+    // this test), so what is asserted is that it is gone once the call returns.
+    store.prune_erasures().await.unwrap();
+    let left: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM erasures")
+        .fetch_one(&pool)
+        .await
+        .unwrap();
+    assert_eq!(left, 0);
     pool.close().await;
     store.close().await;
 }
@@ -757,7 +764,8 @@ async fn audit_entries_are_kept_to_their_retention() {
                 .await
                 .unwrap();
             pool.close().await;
-            assert_eq!(store.prune_audit().await.unwrap(), 1);
+            // (Or the store's own task prunes it: gone either way once the call returns.)
+            store.prune_audit().await.unwrap();
             assert_eq!(all(&store).await, kept[..2]);
         }
         store.close().await;
