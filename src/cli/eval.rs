@@ -793,7 +793,11 @@ fn color(m: Method) -> (&'static str, plotters::style::RGBColor) {
         Method::BlendMeasured => ("navy", RGBColor(0, 0, 120)),
         Method::Enrolled => ("magenta", RGBColor(220, 0, 160)),
         Method::EnrolledRefit => ("pink", RGBColor(240, 120, 180)),
+        Method::EnrolledGain => ("violet", RGBColor(150, 90, 220)),
+        Method::EnrolledShrunk => ("crimson", RGBColor(200, 20, 60)),
+        Method::EnrolledGainShrunk => ("indigo", RGBColor(75, 0, 130)),
         Method::Online => ("teal", RGBColor(0, 128, 128)),
+        Method::MotionKnown => ("slate", RGBColor(112, 128, 144)),
     }
 }
 

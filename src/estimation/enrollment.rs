@@ -15,7 +15,11 @@
 //! - (13.4) from [`MIN_COVARIANCE_TRIALS`] trials, the covariances shrunk towards the
 //!   prior's: `Σ_pn = (ν D⁻¹ Σ⁰_pn D⁻¹ + (K - 1) C_pn) / (ν + K - 1)`, `C_pn` the
 //!   trials' unbiased covariance, `ν` = [`PRIOR_TRIALS`], `D = diag(a_p)` taking the
-//!   prior from the model's sensor space into the user's.
+//!   prior from the model's sensor space into the user's;
+//! - (13.5) with [`FINGER_GAIN`], one gain per finger refitted over every enrolled
+//!   point (`finger_gains`);
+//! - (13.6) with [`SHRINK_MEANS`], the trials' means shrunk toward the prior's by what
+//!   they differ from it beyond their own spread (`shrink`).
 //!
 //! Decisions: the trials are kept (resampled) with what the model was before them, so
 //! a later enrollment adds to the earlier ones and every adaptation is recomputed from
@@ -48,6 +52,12 @@ pub const MIN_MAP_SPAN_DEG: f64 = 10.0;
 /// Whether enrollment refits each motion's map (eq 13.3): chosen by the comparison
 /// over the simulator family (docs/accuracy.md), where it lost to the means alone.
 pub const REFIT_MAP: bool = false;
+/// Whether enrollment refits one gain per finger over every enrolled point (eq 13.5):
+/// chosen by the comparison over the simulator family (docs/accuracy.md).
+pub const FINGER_GAIN: bool = false;
+/// Whether the trials' means are shrunk toward the prior's (eq 13.6): chosen by the
+/// comparison over the simulator family (docs/accuracy.md).
+pub const SHRINK_MEANS: bool = false;
 
 /// One sensor-only trial of a motion, normalized, start to completion.
 #[derive(Debug, Clone, PartialEq)]
@@ -124,13 +134,20 @@ impl Enrollment {
 /// measurement).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct EnrollOptions {
+    /// Eq 13.3, each enrolled motion's map of its own.
     pub refit_map: bool,
+    /// Eq 13.5, one gain per finger from every enrolled point.
+    pub finger_gain: bool,
+    /// Eq 13.6, the trials' means shrunk toward the prior's.
+    pub shrink_means: bool,
 }
 
 impl Default for EnrollOptions {
     fn default() -> EnrollOptions {
         EnrollOptions {
             refit_map: REFIT_MAP,
+            finger_gain: FINGER_GAIN,
+            shrink_means: SHRINK_MEANS,
         }
     }
 }
@@ -220,12 +237,15 @@ pub fn enroll_with(
         motions: BTreeMap::new(),
     });
     blend.motions = enrollment.prior_blend.clone();
+    if options.finger_gain {
+        finger_gains(&enrollment, &mut blend.motions);
+    }
     for (name, m) in out.motions.iter_mut() {
         m.points = enrollment.prior_points[name].clone();
         let Some(list) = enrollment.trials.get(name) else {
             continue;
         };
-        let prior = &enrollment.prior_blend[name];
+        let prior = &blend.motions[name];
         let adapted = adapt_motion(prior, &m.points, list, options)?;
         m.points = adapted.1;
         blend.motions.insert(name.clone(), adapted.0);
@@ -260,7 +280,55 @@ fn prior_blend(model: &UserModel) -> BTreeMap<String, BlendMotion> {
         .collect()
 }
 
-/// eqs 13.2-13.4 for one motion: its blend motion and sample points.
+/// Eq 13.5: one gain per finger, by least squares of the model's means on the
+/// user's trials' means over every point of every enrolled motion,
+/// `a_i = Σ u_pni (μ_pni - b_pi) / Σ u²_pni`, each motion's intercept `b_pi` kept. Every
+/// motion then reads through it, and a motion without trials has its means pulled back
+/// through it (eq 12.3). A finger keeps its prior gains where the user's means span
+/// less than [`MIN_MAP_SPAN_DEG`] or the gain leaves the bounds of eq 10.5.
+///
+/// Decision: a glove's gain belongs to the finger's strip, not to a motion, so it is
+/// fitted once from all of them (eq 13.3 fits every motion's apart, from 25 points
+/// each, and loses), and like the fist ratio (eq 12.2) it is a gain alone.
+fn finger_gains(enrollment: &Enrollment, motions: &mut BTreeMap<String, BlendMotion>) {
+    for i in 0..FINGERS {
+        let (mut uy, mut uu) = (0.0, 0.0);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (name, trials) in &enrollment.trials {
+            let (Some(prior), Some(points)) =
+                (motions.get(name), enrollment.prior_points.get(name))
+            else {
+                continue;
+            };
+            let k = trials.len() as f64;
+            for (n, p) in points.iter().enumerate() {
+                let u = trials.iter().map(|t| t.0[n][i]).sum::<f64>() / k;
+                uy += u * (p.mean[i] - prior.map[i].intercept);
+                uu += u * u;
+                lo = lo.min(u);
+                hi = hi.max(u);
+            }
+        }
+        if uu <= 0.0 || hi - lo < MIN_MAP_SPAN_DEG {
+            continue;
+        }
+        let gain = uy / uu;
+        if !(GAIN_BOUNDS.0..=GAIN_BOUNDS.1).contains(&gain) {
+            continue;
+        }
+        for (name, m) in motions.iter_mut() {
+            m.map[i].slope = gain;
+            if let Some(points) = enrollment.prior_points.get(name) {
+                for (mean, p) in m.means.iter_mut().zip(points) {
+                    mean[i] = (p.mean[i] - m.map[i].intercept) / gain;
+                }
+            }
+        }
+    }
+}
+
+/// eqs 13.2-13.4 and 13.6 for one motion: its blend motion and sample points. `prior`
+/// holds the map in effect and the prior's means through it.
 fn adapt_motion(
     prior: &BlendMotion,
     prior_points: &[PointStats],
@@ -269,7 +337,7 @@ fn adapt_motion(
 ) -> Result<(BlendMotion, Vec<PointStats>), EstimationError> {
     let k = trials.len() as f64;
     // eq 13.2.
-    let means: Vec<Sensors> = (0..N_POINTS)
+    let mut means: Vec<Sensors> = (0..N_POINTS)
         .map(|n| trials.iter().map(|t| t.0[n]).sum::<Sensors>() / k)
         .collect();
     // eq 13.3.
@@ -300,10 +368,10 @@ fn adapt_motion(
     }
     // eq 13.4.
     let d_inv = Covariance::from_diagonal(&Sensors::from_fn(|i, _| 1.0 / map[i].slope));
-    let points = (0..N_POINTS)
+    let covs: Vec<Covariance> = (0..N_POINTS)
         .map(|n| {
             let prior_cov = d_inv * prior_points[n].cov * d_inv;
-            let cov = if trials.len() >= MIN_COVARIANCE_TRIALS {
+            if trials.len() >= MIN_COVARIANCE_TRIALS {
                 let mut c = Covariance::zeros();
                 for t in trials {
                     let v = t.0[n] - means[n];
@@ -313,14 +381,57 @@ fn adapt_motion(
                 (prior_cov * PRIOR_TRIALS + c * (k - 1.0)) / (PRIOR_TRIALS + k - 1.0)
             } else {
                 prior_cov
-            };
-            PointStats {
-                mean: means[n],
-                cov,
             }
         })
         .collect();
+    // eq 13.6.
+    if options.shrink_means {
+        let prior_means: Vec<Sensors> = if map == prior.map {
+            prior.means.clone()
+        } else {
+            prior_points
+                .iter()
+                .map(|p| pull_back(&map, &p.mean))
+                .collect()
+        };
+        shrink(&mut means, &prior_means, &covs, k);
+    }
+    let points = means
+        .iter()
+        .zip(covs)
+        .map(|(mean, cov)| PointStats { mean: *mean, cov })
+        .collect();
     Ok((BlendMotion { map, means }, points))
+}
+
+/// Eq 13.6, per finger over the motion's points: the trials' mean `R̄` shrunk toward
+/// the prior's `μ⁰` by `w_i = max(0, 1 - s²_i / d²_i)`. `s²_i = (1/NK) Σ_n Σ_pn,ii` is
+/// the variance of a mean of `K` trials about the user's own mean (the within-person
+/// spread of eq 13.4's covariances) and `d²_i = (1/N) Σ_n (R̄_ni - μ⁰_ni)²` what the
+/// trials differ from the prior by, so `d² - s²` estimates how far the user's own means
+/// lie from the prior's (positive-part James-Stein).
+///
+/// Decision: the base persons' within-person spread stands in for the user's until
+/// three trials let eq 13.4 adapt it; nothing in it is fitted to a score.
+fn shrink(means: &mut [Sensors], prior: &[Sensors], covs: &[Covariance], k: f64) {
+    let n = means.len() as f64;
+    for i in 0..FINGERS {
+        let s2 = covs.iter().map(|c| c[(i, i)]).sum::<f64>() / (n * k);
+        let d2 = means
+            .iter()
+            .zip(prior)
+            .map(|(r, m)| (r[i] - m[i]).powi(2))
+            .sum::<f64>()
+            / n;
+        let w = if d2 > 0.0 {
+            (1.0 - s2 / d2).max(0.0)
+        } else {
+            0.0
+        };
+        for (r, m) in means.iter_mut().zip(prior) {
+            r[i] = m[i] + w * (r[i] - m[i]);
+        }
+    }
 }
 
 /// eq 13.1: a trial's frames at [`N_POINTS`] evenly spaced normalized times, linearly
@@ -427,6 +538,81 @@ mod tests {
         );
         for m in CANDIDATE_2 {
             assert!(twice.motions.contains_key(m));
+        }
+    }
+
+    /// A trial that is exactly the given points (25 frames resample to themselves).
+    fn exact(motion: &str, points: impl Iterator<Item = Sensors>) -> EnrollmentTrial {
+        EnrollmentTrial {
+            motion: motion.into(),
+            frames: points.collect(),
+        }
+    }
+
+    #[test]
+    fn finger_gains_are_refitted_from_every_enrolled_point() {
+        let (_, _, model) = setting();
+        let gains = Sensors::new(0.8, 1.1, 1.3, 0.9, 1.6);
+        // A glove that reads the model's postures with these gains (eq 13.5's model).
+        let trials: Vec<EnrollmentTrial> = ["standard", "tripod"]
+            .iter()
+            .map(|m| {
+                exact(
+                    m,
+                    model.motions[*m]
+                        .points
+                        .iter()
+                        .map(|p| p.mean.component_div(&gains)),
+                )
+            })
+            .collect();
+        let options = EnrollOptions {
+            finger_gain: true,
+            ..EnrollOptions::default()
+        };
+        let (enrolled, _) = enroll_with(&model, &trials, options).unwrap();
+        let blend = enrolled.blend.as_ref().unwrap();
+        for (name, m) in &blend.motions {
+            for i in 0..FINGERS {
+                assert!((m.map[i].slope - gains[i]).abs() < 1e-9, "{name} {i}");
+            }
+            // A motion without trials reads its prior's means through the new gains.
+            let want = model.motions[name].points[9].mean.component_div(&gains);
+            assert!((m.means[9] - want).norm() < 1e-9, "{name}");
+        }
+        // Without eq 13.5 the fist ratio's gains stay.
+        let (plain, _) = enroll(&model, &trials).unwrap();
+        assert_eq!(
+            plain.blend.as_ref().unwrap().motions["parallel_extension"],
+            model.blend.as_ref().unwrap().motions["parallel_extension"]
+        );
+    }
+
+    #[test]
+    fn means_are_shrunk_by_what_the_trials_tell_apart_from_their_spread() {
+        let (_, _, model) = setting();
+        let prior = model.blend.as_ref().unwrap().motions["standard"].clone();
+        let options = EnrollOptions {
+            shrink_means: true,
+            ..EnrollOptions::default()
+        };
+        let enrolled_means = |offset: f64| {
+            let t = exact("standard", prior.means.iter().map(|m| m.add_scalar(offset)));
+            let (e, _) = enroll_with(&model, &[t], options).unwrap();
+            e.blend.unwrap().motions["standard"].means.clone()
+        };
+        // Well inside the within-person spread: nothing told apart, the prior stays.
+        let small = enrolled_means(1e-3);
+        for (got, want) in small.iter().zip(&prior.means) {
+            assert!((got - want).norm() < 1e-12);
+        }
+        // Far outside it: nearly the trial, never past it.
+        let far = enrolled_means(40.0);
+        for (got, want) in far.iter().zip(&prior.means) {
+            let moved = got - want;
+            for i in 0..FINGERS {
+                assert!(moved[i] > 0.9 * 40.0 && moved[i] < 40.0, "{moved}");
+            }
         }
     }
 

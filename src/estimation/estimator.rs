@@ -383,6 +383,21 @@ impl Model {
         Ok(self.blend(s, ratios))
     }
 
+    /// Eq 12.6 (eq 2.13 for a model without blend parameters) with the ratios given
+    /// rather than estimated: what the model's cubics say when the motion is known. An
+    /// evaluation's bound on every choice of ratios, not an estimator.
+    pub fn angles_for_ratios(
+        &self,
+        s: &Sensors,
+        ratios: &[f64],
+    ) -> Result<JointAngles, EstimationError> {
+        self.check_frame(s, ratios)?;
+        Ok(match &self.blend {
+            Some(b) => self.blend_mapped(b, s, ratios),
+            None => self.blend(s, ratios),
+        })
+    }
+
     /// A frame the estimators accept, and a ratio buffer of the model's size.
     fn check_frame(&self, s: &Sensors, ratios: &[f64]) -> Result<(), EstimationError> {
         if ratios.len() != self.motions.len() {
@@ -1090,5 +1105,12 @@ mod tests {
         // Cubic input: a's PIP of finger 1 is the rescaled value, 4.
         let ra = e.ratios[0];
         assert!((e.angles[(0, 1)] - (ra * 4.0 + (1.0 - ra) * 10.0)).abs() < 1e-9);
+        // The same cubics with the ratios given: the estimate's ratios give its angles,
+        // and a's alone gives a's cubic at the rescaled frame.
+        assert_eq!(model.angles_for_ratios(&half, &e.ratios).unwrap(), e.angles);
+        let a = model.angles_for_ratios(&half, &[1.0, 0.0]).unwrap();
+        assert_eq!(a[(0, 1)], 4.0);
+        assert_eq!(a[(0, 2)], 8.0);
+        assert!(model.angles_for_ratios(&half, &[1.0]).is_err());
     }
 }

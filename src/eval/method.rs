@@ -50,14 +50,25 @@ pub enum Method {
     Enrolled,
     /// As `Enrolled`, with each motion's map refitted (eq 13.3) as well.
     EnrolledRefit,
+    /// As `Enrolled`, with one gain per finger refitted (eq 13.5).
+    EnrolledGain,
+    /// As `Enrolled`, with the trials' means shrunk toward the prior's (eq 13.6).
+    EnrolledShrunk,
+    /// As `Enrolled`, with eqs 13.5 and 13.6.
+    EnrolledGainShrunk,
     /// The default blend calibration with online adaptation of its means (METHOD.md
     /// section 14), one state carried through all of a user's trials as one session.
     Online,
+    /// The default blend calibration's cubics with the motion performed given (ratio 1),
+    /// for the model's motions; the blend for others. What exactly right ratios give:
+    /// the reference for every adaptation of the means alone (eqs 13.2, 13.6, section
+    /// 14), which changes the ratios and not the cubics. Not an estimator.
+    MotionKnown,
 }
 
 impl Method {
     /// Every method, in table order.
-    pub const ALL: [Method; 17] = [
+    pub const ALL: [Method; 21] = [
         Method::Personalized,
         Method::Fixed,
         Method::Curl,
@@ -74,7 +85,11 @@ impl Method {
         Method::BlendMeasured,
         Method::Enrolled,
         Method::EnrolledRefit,
+        Method::EnrolledGain,
+        Method::EnrolledShrunk,
+        Method::EnrolledGainShrunk,
         Method::Online,
+        Method::MotionKnown,
     ];
 
     /// The name printed in tables.
@@ -96,7 +111,11 @@ impl Method {
             Method::BlendMeasured => "blend_measured",
             Method::Enrolled => "enrolled",
             Method::EnrolledRefit => "enrolled_refit",
+            Method::EnrolledGain => "enrolled_gain",
+            Method::EnrolledShrunk => "enrolled_shrunk",
+            Method::EnrolledGainShrunk => "enrolled_gain_shrunk",
             Method::Online => "online",
+            Method::MotionKnown => "motion_known",
         }
     }
 
@@ -119,7 +138,11 @@ impl Method {
             Method::BlendMeasured => "default blend, measured hand length",
             Method::Enrolled => "enrolled, 1 trial per motion (section 13)",
             Method::EnrolledRefit => "enrolled, maps refitted (eq 13.3)",
+            Method::EnrolledGain => "enrolled, finger gains refitted (eq 13.5)",
+            Method::EnrolledShrunk => "enrolled, means shrunk (eq 13.6)",
+            Method::EnrolledGainShrunk => "enrolled, eqs 13.5 and 13.6",
             Method::Online => "default blend, online means (section 14)",
+            Method::MotionKnown => "default blend's cubics, motion given (a reference)",
         }
     }
 }
@@ -141,6 +164,11 @@ pub trait TrialEstimator {
     ) -> Result<bool, EstimationError> {
         let _ = (trial, object);
         Ok(true)
+    }
+
+    /// Called before a motion's trials with its name (what a bound may be told).
+    fn begin_motion(&mut self, motion: &str) {
+        let _ = motion;
     }
 
     /// One frame of normalized sensors; `t_s` is its time in seconds when known.
@@ -220,6 +248,49 @@ impl TrialEstimator for Online {
         ratios: &mut [f64],
     ) -> Result<JointAngles, EstimationError> {
         self.model.estimate_online_into(&mut self.state, s, ratios)
+    }
+}
+
+/// [`Method::MotionKnown`]: the model's cubics at the performed motion's ratio 1; the
+/// blend for a motion the model does not hold.
+pub struct MotionKnown {
+    pub model: Model,
+    given: Option<Vec<f64>>,
+}
+
+impl MotionKnown {
+    pub fn new(model: Model) -> MotionKnown {
+        MotionKnown { model, given: None }
+    }
+}
+
+impl TrialEstimator for MotionKnown {
+    fn n_ratios(&self) -> usize {
+        self.model.motion_names().len()
+    }
+
+    fn begin_motion(&mut self, motion: &str) {
+        let names = self.model.motion_names();
+        self.given = names.iter().position(|n| n == motion).map(|p| {
+            let mut r = vec![0.0; names.len()];
+            r[p] = 1.0;
+            r
+        });
+    }
+
+    fn estimate(
+        &mut self,
+        s: &Sensors,
+        _t_s: Option<f64>,
+        ratios: &mut [f64],
+    ) -> Result<JointAngles, EstimationError> {
+        match &self.given {
+            Some(r) => {
+                ratios.copy_from_slice(r);
+                self.model.angles_for_ratios(s, r)
+            }
+            None => self.model.estimate_into(s, EstimatorKind::Blend, ratios),
+        }
     }
 }
 
@@ -415,7 +486,11 @@ mod tests {
                 "blend_measured",
                 "enrolled",
                 "enrolled_refit",
-                "online"
+                "enrolled_gain",
+                "enrolled_shrunk",
+                "enrolled_gain_shrunk",
+                "online",
+                "motion_known"
             ]
         );
         for m in Method::ALL {

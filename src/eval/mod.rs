@@ -53,7 +53,7 @@ use crate::sim::{
     BOTTLE, BUNDLED_HAND_SIZES, BUNDLED_SEED, BUNDLED_SIM, BUNDLED_TRIALS, CANDIDATE_2, Physics,
     THESIS_BASE_HAND_SIZES,
 };
-use method::{Curl, LineMethod, MotionModel, Online, OwnModel, Stream};
+use method::{Curl, LineMethod, MotionKnown, MotionModel, Online, OwnModel, Stream};
 use population::{TestTrial, TestUser, mean_sensors};
 use std::collections::BTreeMap;
 
@@ -475,13 +475,45 @@ fn push_blends(
     methods.push((Method::BlendMeasured, motion(&default(measured)?)?));
     let default = default(from_fist)?;
     let model = Model::from_user_model(&default)?;
+    methods.push((
+        Method::MotionKnown,
+        Box::new(MotionKnown::new(model.clone())),
+    ));
     if let Some(state) = model.online_means() {
         methods.push((Method::Online, Box::new(Online { model, state })));
     }
     if !user.enrollment.is_empty() {
         for (m, options) in [
             (Method::Enrolled, EnrollOptions::default()),
-            (Method::EnrolledRefit, EnrollOptions { refit_map: true }),
+            (
+                Method::EnrolledRefit,
+                EnrollOptions {
+                    refit_map: true,
+                    ..EnrollOptions::default()
+                },
+            ),
+            (
+                Method::EnrolledGain,
+                EnrollOptions {
+                    finger_gain: true,
+                    ..EnrollOptions::default()
+                },
+            ),
+            (
+                Method::EnrolledShrunk,
+                EnrollOptions {
+                    shrink_means: true,
+                    ..EnrollOptions::default()
+                },
+            ),
+            (
+                Method::EnrolledGainShrunk,
+                EnrollOptions {
+                    finger_gain: true,
+                    shrink_means: true,
+                    ..EnrollOptions::default()
+                },
+            ),
         ] {
             let (enrolled, _) = enroll_with(&default, &user.enrollment, options)?;
             methods.push((m, motion(&enrolled)?));
@@ -524,6 +556,7 @@ fn score_user(
         let mut methods = BTreeMap::new();
         let mut series = BTreeMap::new();
         for (m, est) in cal.methods.iter_mut() {
+            est.begin_motion(motion);
             let scored = score_method(config, est.as_mut(), object.as_ref(), trials, user)
                 .map_err(ctx(|| {
                     format!("estimating {motion} of {} with {}", user.name, m.label())
