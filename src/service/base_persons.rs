@@ -8,14 +8,13 @@
 //! base person added through another replica is seen by the next calibration here.
 use super::audit::action;
 use super::auth::Caller;
-use super::idempotency::{Begun, Keyed, Outcome};
+use super::idempotency::{Keyed, Outcome};
 use super::input::{Name, validate_profile, validate_recording};
 use super::{Service, ServiceError};
 use crate::estimation::{
     BasePerson, CovarianceTest, FitDiagnostics, HandSizeModel, HandSizePoint, Recording,
     covariance_test, fit_base_person,
 };
-use crate::store::Answering;
 use crate::store::{BasePersonRow, BasePersonSummary};
 use std::sync::Arc;
 
@@ -138,15 +137,9 @@ impl Service {
         input: BasePersonInput,
         keyed: Option<&Keyed<'_, BasePersonRow>>,
     ) -> Result<Outcome<BasePersonRow>, ServiceError> {
-        let entry = self.entry(caller, action::BASE_PERSON_CREATE, None);
-        let result = async {
-            let sealer = match self.begin(keyed).await? {
-                Begun::Replayed(answer) => return Ok(Outcome::Replayed(answer)),
-                Begun::Write(sealer) => sealer,
-            };
-            let seal = sealer.as_ref().map(|s| move |w: &BasePersonRow| s.seal(w));
-            let answering = seal.as_ref().map(|f| f as Answering<'_, BasePersonRow>);
-            let written: Result<_, ServiceError> = async {
+        let entry = &self.entry(caller, action::BASE_PERSON_CREATE, None);
+        let result = self
+            .write_once(keyed, |answering| async move {
                 let (profile, diagnostics) = Self::prepare_base_person(input).await?;
                 let entry = entry
                     .clone()
@@ -158,12 +151,9 @@ impl Service {
                 tracing::info!(id = %row.id, name = %row.name, "base person stored");
                 // What was stored, read back, so POST and GET agree to the last bit.
                 self.base_person(&row.id).await
-            }
+            })
             .await;
-            self.finish(keyed, written).await
-        }
-        .await;
-        self.refused(&entry, result).await
+        self.refused(entry, result).await
     }
 
     pub async fn replace_base_person(
@@ -173,29 +163,20 @@ impl Service {
         input: BasePersonInput,
         keyed: Option<&Keyed<'_, BasePersonRow>>,
     ) -> Result<Outcome<BasePersonRow>, ServiceError> {
-        let entry = self.entry(caller, action::BASE_PERSON_REPLACE, Some(id));
-        let result = async {
-            let sealer = match self.begin(keyed).await? {
-                Begun::Replayed(answer) => return Ok(Outcome::Replayed(answer)),
-                Begun::Write(sealer) => sealer,
-            };
-            let seal = sealer.as_ref().map(|s| move |w: &BasePersonRow| s.seal(w));
-            let answering = seal.as_ref().map(|f| f as Answering<'_, BasePersonRow>);
-            let written: Result<_, ServiceError> = async {
+        let entry = &self.entry(caller, action::BASE_PERSON_REPLACE, Some(id));
+        let result = self
+            .write_once(keyed, |answering| async move {
                 // Refuse an unknown id before doing the work of fitting.
                 self.base_person(id).await?;
                 let (profile, diagnostics) = Self::prepare_base_person(input).await?;
                 self.store
-                    .replace_base_person(id, profile, diagnostics, &entry, answering)
+                    .replace_base_person(id, profile, diagnostics, entry, answering)
                     .await?
                     .ok_or_else(|| unknown(id))?;
                 self.base_person(id).await
-            }
+            })
             .await;
-            self.finish(keyed, written).await
-        }
-        .await;
-        self.refused(&entry, result).await
+        self.refused(entry, result).await
     }
 
     /// A new name; the profile and fit diagnostics stay as they are.

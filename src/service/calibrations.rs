@@ -5,7 +5,7 @@ use super::audit::action;
 use super::auth::{Caller, Principal};
 use super::base_persons::BaseSet;
 use super::enrollment::{TrialInput, enroll_model, prepare_trials};
-use super::idempotency::{Begun, Keyed, Outcome};
+use super::idempotency::{Keyed, Outcome};
 use super::input::{
     MAX_ESTIMATE_FRAMES, MAX_FIST_FRAMES, Name, RAW_BAND, check_sensors, normalize_frame,
 };
@@ -332,25 +332,11 @@ impl Service {
         keyed: Option<&Keyed<'_, CalibrationRow>>,
     ) -> Result<Outcome<CalibrationRow>, ServiceError> {
         let entry = self.entry(caller, action::CALIBRATION_CREATE, None);
-        let result = async {
-            let sealer = match self.begin(keyed).await? {
-                Begun::Replayed(answer) => return Ok(Outcome::Replayed(answer)),
-                Begun::Write(sealer) => sealer,
-            };
-            let seal = sealer
-                .as_ref()
-                .map(|s| move |row: &CalibrationRow| s.seal(row));
-            let written = self
-                .create_calibration_as(
-                    caller,
-                    input,
-                    &entry,
-                    seal.as_ref().map(|f| f as Answering<'_, CalibrationRow>),
-                )
-                .await;
-            self.finish(keyed, written).await
-        }
-        .await;
+        let result = self
+            .write_once(keyed, |answering| {
+                self.create_calibration_as(caller, input, &entry, answering)
+            })
+            .await;
         self.refused(&entry, result).await
     }
 

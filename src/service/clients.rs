@@ -13,7 +13,7 @@
 //! presents a stored token looks it up.
 use super::audit::action;
 use super::auth::{CONFIGURED_PREFIX, Caller, draw_token, token_digest};
-use super::idempotency::{Begun, Keyed, Outcome};
+use super::idempotency::{Keyed, Outcome};
 use super::input::Name;
 use super::{Service, ServiceError};
 use crate::store::{Answering, ClientRow, ClientScope, TokenRow};
@@ -81,15 +81,9 @@ impl Service {
         scope: Option<ClientScope>,
         keyed: Option<&Keyed<'_, (ClientView, DrawnToken)>>,
     ) -> Result<Outcome<(ClientView, DrawnToken)>, ServiceError> {
-        let entry = self.entry(caller, action::CLIENT_CREATE, None);
-        let result = async {
-            let sealer = match self.begin(keyed).await? {
-                Begun::Replayed(answer) => return Ok(Outcome::Replayed(answer)),
-                Begun::Write(sealer) => sealer,
-            };
-            let seal = sealer.as_ref().map(|s| move |w: &(ClientView, DrawnToken)| s.seal(w));
-            let answering = seal.as_ref().map(|f| f as Answering<'_, (ClientView, DrawnToken)>);
-            let written: Result<_, ServiceError> = async {
+        let entry = &self.entry(caller, action::CLIENT_CREATE, None);
+        let result = self
+            .write_once(keyed, |answering| async move {
             let name = Name::parse("name", name)?;
             if self.access.configured_names().any(|n| n == name.as_str()) {
                 return Err(ServiceError::Conflict(format!(
@@ -127,12 +121,9 @@ impl Service {
             self.access.stored_token_drawn();
             tracing::info!(id = %row.id, name = %row.name, scope = scope.as_str(), "client created");
             Ok(answer(&row))
-        }
+            })
             .await;
-            self.finish(keyed, written).await
-        }
-        .await;
-        self.refused(&entry, result).await
+        self.refused(entry, result).await
     }
 
     /// The configured principals, then the stored clients by name.
@@ -183,17 +174,11 @@ impl Service {
         client_id: &str,
         keyed: Option<&Keyed<'_, DrawnToken>>,
     ) -> Result<Outcome<DrawnToken>, ServiceError> {
-        let entry = self
+        let entry = &self
             .entry(caller, action::TOKEN_CREATE, None)
             .with_detail(serde_json::json!({"client": client_id}));
-        let result = async {
-            let sealer = match self.begin(keyed).await? {
-                Begun::Replayed(answer) => return Ok(Outcome::Replayed(answer)),
-                Begun::Write(sealer) => sealer,
-            };
-            let seal = sealer.as_ref().map(|s| move |w: &DrawnToken| s.seal(w));
-            let answering = seal.as_ref().map(|f| f as Answering<'_, DrawnToken>);
-            let written: Result<_, ServiceError> = async {
+        let result = self
+            .write_once(keyed, |answering| async move {
                 if let Some(e) = configured_refused(client_id) {
                     return Err(e);
                 }
@@ -209,7 +194,7 @@ impl Service {
                     .insert_token(
                         client_id,
                         &hex::encode(token_digest(&token)),
-                        &entry,
+                        entry,
                         sealed.as_ref().map(|f| f as Answering<'_, TokenRow>),
                     )
                     .await?
@@ -217,12 +202,9 @@ impl Service {
                 self.access.stored_token_drawn();
                 tracing::info!(client = client_id, token = %row.id, "token drawn");
                 Ok(drawn(&row))
-            }
+            })
             .await;
-            self.finish(keyed, written).await
-        }
-        .await;
-        self.refused(&entry, result).await
+        self.refused(entry, result).await
     }
 
     /// Revokes a token: refused on the next request on every server, its streams here

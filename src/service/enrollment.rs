@@ -15,7 +15,7 @@
 //! before keep the model they started with.
 use super::audit::action;
 use super::auth::Caller;
-use super::idempotency::{Begun, Keyed, Outcome};
+use super::idempotency::{Keyed, Outcome};
 use super::input::{MAX_ENROLL_TRIALS, MAX_ESTIMATE_FRAMES, normalize_frame};
 use super::{Service, ServiceError};
 use crate::estimation::enrollment::{EnrollmentSummary, EnrollmentTrial, enroll};
@@ -121,27 +121,11 @@ impl Service {
         keyed: Option<&Keyed<'_, (CalibrationRow, EnrollmentSummary)>>,
     ) -> Result<Outcome<(CalibrationRow, EnrollmentSummary)>, ServiceError> {
         let entry = self.entry(caller, action::CALIBRATION_ENROLL, Some(id));
-        let result = async {
-            let sealer = match self.begin(keyed).await? {
-                Begun::Replayed(answer) => return Ok(Outcome::Replayed(answer)),
-                Begun::Write(sealer) => sealer,
-            };
-            let seal = sealer
-                .as_ref()
-                .map(|s| move |written: &(CalibrationRow, EnrollmentSummary)| s.seal(written));
-            let written = self
-                .enroll_as(
-                    caller,
-                    id,
-                    trials,
-                    &entry,
-                    seal.as_ref()
-                        .map(|f| f as Answering<'_, (CalibrationRow, EnrollmentSummary)>),
-                )
-                .await;
-            self.finish(keyed, written).await
-        }
-        .await;
+        let result = self
+            .write_once(keyed, |answering| {
+                self.enroll_as(caller, id, trials, &entry, answering)
+            })
+            .await;
         self.refused(&entry, result).await
     }
 

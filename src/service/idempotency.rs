@@ -15,7 +15,7 @@
 //! answer holds the token's text) and no personal data readable without it.
 use super::auth::Principal;
 use super::{Service, ServiceError};
-use crate::store::{Sealed, StoreError, StoredAnswer};
+use crate::store::{Answering, Sealed, StoreError, StoredAnswer};
 use chacha20poly1305::aead::{Aead, KeyInit};
 use chacha20poly1305::{ChaCha20Poly1305, Nonce};
 use hmac::{Hmac, Mac};
@@ -79,6 +79,7 @@ pub enum Outcome<T> {
 }
 
 /// One keyed request of one principal.
+#[derive(Clone)]
 pub struct Retry {
     key_hash: String,
     seal_key: [u8; 32],
@@ -86,10 +87,19 @@ pub struct Retry {
     ttl: Duration,
 }
 
-/// A keyed request with how its transport renders the answer of what it wrote.
+/// A keyed request with how its transport renders the answer of what it wrote, and
+/// so how that answer is sealed for storing.
 pub struct Keyed<'a, T> {
-    pub retry: Retry,
-    pub render: &'a (dyn Fn(&T) -> Answer + Send + Sync),
+    retry: Retry,
+    seal: Box<dyn Fn(&T) -> Sealed + Send + Sync + 'a>,
+}
+
+impl<T> Keyed<'_, T> {
+    /// What seals the answer of what the write wrote, for the store to keep in the
+    /// write's own transaction.
+    fn answering(&self) -> Answering<'_, T> {
+        &*self.seal
+    }
 }
 
 fn derived(label: &[u8], principal: &Principal, key: &RetryKey) -> [u8; 32] {
@@ -168,9 +178,13 @@ impl Service {
         request: Option<&KeyedRequest>,
         render: &'a (dyn Fn(&T) -> Answer + Send + Sync),
     ) -> Option<Keyed<'a, T>> {
-        request.map(|r| Keyed {
-            retry: Retry::new(principal, r, self.idempotency_ttl),
-            render,
+        request.map(|r| {
+            let retry = Retry::new(principal, r, self.idempotency_ttl);
+            let sealing = retry.clone();
+            Keyed {
+                retry,
+                seal: Box::new(move |written: &T| sealing.seal(&render(written))),
+            }
         })
     }
 
@@ -182,24 +196,32 @@ impl Service {
         }
     }
 
-    /// The first step of a keyed write: the stored answer when the request was made
-    /// before, else what seals the answer of the write about to be made.
-    pub(super) async fn begin<'k, R>(
+    /// A write made once per key: a request made before gets the answer stored for it,
+    /// and `work` is not run again; else `work` writes, given what seals its answer into
+    /// the write's own transaction (`None` for an unkeyed request), and when another
+    /// write with the key committed first, this one's (rolled back) result gives way to
+    /// that one's answer.
+    pub(super) async fn write_once<'k, R, F, W>(
         &self,
         keyed: Option<&'k Keyed<'k, R>>,
-    ) -> Result<Begun<'k, R>, ServiceError> {
-        let Some(k) = keyed else {
-            return Ok(Begun::Write(None));
-        };
-        match self.replay(&k.retry).await? {
-            Some(answer) => Ok(Begun::Replayed(answer)),
-            None => Ok(Begun::Write(Some(Sealer(k)))),
+        work: F,
+    ) -> Result<Outcome<R>, ServiceError>
+    where
+        F: FnOnce(Option<Answering<'k, R>>) -> W,
+        W: Future<Output = Result<R, ServiceError>>,
+    {
+        if let Some(k) = keyed
+            && let Some(answer) = self.replay(&k.retry).await?
+        {
+            return Ok(Outcome::Replayed(answer));
         }
+        let written = work(keyed.map(Keyed::answering)).await;
+        self.finish(keyed, written).await
     }
 
     /// The last step of a keyed write: its result, or the stored answer when another
     /// write with the key committed first (this one was rolled back).
-    pub(super) async fn finish<T, R>(
+    async fn finish<T, R>(
         &self,
         keyed: Option<&Keyed<'_, R>>,
         result: Result<T, ServiceError>,
@@ -214,21 +236,6 @@ impl Service {
             }
             (result, _) => result.map(Outcome::Fresh),
         }
-    }
-}
-
-/// What [`Service::begin`] found.
-pub(super) enum Begun<'k, R> {
-    Replayed(Answer),
-    Write(Option<Sealer<'k, R>>),
-}
-
-/// Seals the answer of what a keyed write wrote.
-pub(super) struct Sealer<'k, R>(&'k Keyed<'k, R>);
-
-impl<R> Sealer<'_, R> {
-    pub fn seal(&self, written: &R) -> Sealed {
-        self.0.retry.seal(&(self.0.render)(written))
     }
 }
 
