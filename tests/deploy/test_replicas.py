@@ -509,9 +509,16 @@ class KeyedWriter(threading.Thread):
     death cuts writes off mid-way; each write not answered 201 there is retried with
     its key through the balancer, that is on another replica, after the writer stops.
     A retry answered `Idempotent-Replayed: true` found the write the dead replica had
-    committed."""
+    committed.
+
+    Whether one of the loop's writes is in flight at the kill is chance, so beside the
+    loop one keyed write is held open: all of its body but the last byte is sent, and
+    `held` is set, then it waits `HOLD_S` (padded with whitespace, the body keeps above
+    the server's least body rate that long). A kill after `held` is set cuts it off
+    whatever the machine's speed; its key is retried like the others'."""
 
     RETRY_FOR_S = 60
+    HOLD_S = 40
 
     def __init__(self, stack, container=None):
         super().__init__(daemon=True)
@@ -520,6 +527,8 @@ class KeyedWriter(threading.Thread):
         self.answered, self.retries, self.unanswered = {}, 0, []
         self.cut_off, self.replayed = [], 0
         self.done = threading.Event()
+        self.held = threading.Event()
+        self.held_key, self.held_answer = None, None
         self.proc = None
 
     def body(self, key):
@@ -555,17 +564,32 @@ class KeyedWriter(threading.Thread):
             return
         # Inside the replica: a key drawn per write, printed before the write is sent,
         # then the answer's status and body; a write whose status never came was cut off.
+        # The held write, in the background, prints its key once all but its body's last
+        # byte is on its way, and its status if it ever ends.
         body = json.dumps(self.body("KEY"))
-        script = ('while :; do k=$(head -c 12 /dev/urandom | od -An -tx1 | tr -d " \\n"); echo "@@key $k"; '
+        draw = 'head -c 12 /dev/urandom | od -An -tx1 | tr -d " \\n"'
+        headers = ('-H "Content-Type: application/json" -H "Authorization: Bearer $T" '
+                   '-H "Idempotency-Key: $k"')
+        script = (f'exec 3>&1; k=$({draw}); b="${{BODY//KEY/$k}}"; pad=$(printf "%65536s" ""); '
+                  f'( {{ printf "%s%s" "${{b%?}}" "$pad"; echo "@@held $k" >&3; sleep {self.HOLD_S}; printf "}}"; }} '
+                  f'| curl -sS -m {self.HOLD_S + 20} -o /dev/null -w "@@heldcode %{{http_code}}\\n" -X POST -T - '
+                  f'{headers} http://127.0.0.1:8080/v1/calibrations ) &\n'
+                  f'while :; do k=$({draw}); echo "@@key $k"; '
                   'curl -sS -m 5 -o /dev/stdout -w "\\n@@%{http_code}\\n" -X POST '
-                  '-H "Content-Type: application/json" -H "Authorization: Bearer $T" -H "Idempotency-Key: $k" '
+                  f'{headers} '
                   '--data-binary "${BODY//KEY/$k}" http://127.0.0.1:8080/v1/calibrations; done')
         self.proc = subprocess.Popen(
             ["docker", "exec", "-e", f"T={self.stack.token}", "-e", f"BODY={body}",
              self.container, "bash", "-c", script], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
         key, lines = None, []
         for line in self.proc.stdout:
-            if line.startswith("@@key "):
+            if line.startswith("@@held "):
+                self.held_key = line.split()[1]
+                self.cut_off.append(self.held_key)
+                self.held.set()
+            elif line.startswith("@@heldcode "):
+                self.held_answer = line.split()[1]
+            elif line.startswith("@@key "):
                 if key is not None:
                     self.cut_off.append(key)
                 key, lines = line.split()[1], []
@@ -594,6 +618,9 @@ class KeyedWriter(threading.Thread):
         where = f"on {self.container}" if self.container else "through the balancer"
         checks.check(len(self.answered) > 0, f"{len(self.answered)} keyed writes {where}")
         if self.container:
+            checks.check(self.held_key is not None and self.held_answer is None,
+                         f"the keyed write held open on {self.container} was cut off by the kill, unanswered",
+                         f"held key {self.held_key}, answered {self.held_answer}")
             checks.check(len(self.cut_off) > 0, f"{len(self.cut_off)} keyed writes cut off on {self.container}, "
                                                 f"retried through the balancer")
         wrong = []
@@ -862,6 +889,7 @@ def test_kill(stack, checks):
     for w in (inside, through, keyed, keyed_inside):
         w.start()
     time.sleep(2)
+    checks.check(keyed_inside.held.wait(30), f"a keyed write held open on {victim} before the kill")
     kill_ms = now_ms()
     run(["docker", "kill", victim])
     checks.ok(f"docker kill {victim} (holding {counts[victim]} sessions)")
