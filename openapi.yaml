@@ -150,7 +150,7 @@ components:
           schema: { $ref: '#/components/schemas/Problem' }
           example: { type: 'urn:handfit:problem:unsupported_media_type', title: Unsupported media type, status: 415, detail: 'the request body must be JSON with `Content-Type: application/json`', code: unsupported_media_type }
     RateLimited:
-      description: '`rate_limited`: the client has used up its allowance of model fits (`--fit-rate` per second after a burst of `--fit-burst`, 1 and 30 by default) or of frames estimated over REST (`--estimate-rate` after `--estimate-burst`, 10,000 and 100,000 by default). `Retry-After` says in whole seconds (at least 1) when the request would be let through.'
+      description: '`rate_limited`: the client has used up its allowance of model fits (`--fit-rate` per second after a burst of `--fit-burst`, 1 and 30 by default) or of frames estimated over REST (`--estimate-rate` after `--estimate-burst`, 10,000 and 100,000 by default). `Retry-After` says in whole seconds (at least 1) when the request would be let through. The retry of a write sent with an `Idempotency-Key` whose answer is stored takes no fit, so it is answered, not refused.'
       headers: { Retry-After: { schema: { type: integer, minimum: 1 }, description: Whole seconds to wait. } }
       content:
         application/problem+json:

@@ -5,9 +5,10 @@
 //! the body is parsed. Every route that can answer 429 is in [`rate_limited_routes`],
 //! which the OpenAPI check reads.
 use super::error::ApiError;
+use super::extract::IDEMPOTENCY_KEY;
 use super::{Admin, Client};
 use crate::service::auth::Caller;
-use crate::service::limits::client_key;
+use crate::service::idempotency::RetryKey;
 use crate::state::AppState;
 use axum::extract::FromRequestParts;
 use axum::http::{Method, request::Parts};
@@ -31,7 +32,8 @@ impl Credential for Client {
 
 /// Extractor: the credential `A` (`Admin`, `Client`), then one model fit taken from
 /// its caller's allowance, or 429 before the body is read. A request whose credential
-/// is refused is answered 401/403 and costs nothing.
+/// is refused is answered 401/403 and costs nothing, and so does the retry of a keyed
+/// write whose answer is stored ([`crate::service::Service::charge_fit`]).
 pub struct Fit<A>(pub A);
 
 impl<A> FromRequestParts<AppState> for Fit<A>
@@ -41,7 +43,15 @@ where
     type Rejection = ApiError;
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
         let credential = A::from_request_parts(parts, state).await?;
-        state.service.limits.fit(&client_key(credential.caller()))?;
+        // A malformed key is the body extractor's to refuse (400); here it is no key.
+        let key = parts
+            .headers
+            .get(IDEMPOTENCY_KEY)
+            .and_then(|v| RetryKey::parse(v.as_bytes()).ok());
+        state
+            .service
+            .charge_fit(credential.caller(), key.as_ref())
+            .await?;
         Ok(Fit(credential))
     }
 }

@@ -102,6 +102,9 @@ impl<T> Keyed<'_, T> {
     }
 }
 
+/// What a key's digest, the stored answers' index, is derived under.
+const KEY_LABEL: &[u8] = b"handfit idempotency key v1";
+
 fn derived(label: &[u8], principal: &Principal, key: &RetryKey) -> [u8; 32] {
     let mut m = <Hmac<Sha256> as Mac>::new_from_slice(label).expect("HMAC takes any key length");
     m.update(principal.id.as_deref().unwrap_or("").as_bytes());
@@ -117,11 +120,7 @@ impl Retry {
         f.update([0]);
         f.update(request.body_digest);
         Retry {
-            key_hash: hex::encode(derived(
-                b"handfit idempotency key v1",
-                principal,
-                &request.key,
-            )),
+            key_hash: hex::encode(derived(KEY_LABEL, principal, &request.key)),
             seal_key: derived(b"handfit idempotency seal v1", principal, &request.key),
             fingerprint: hex::encode(f.finalize()),
             ttl,
@@ -186,6 +185,17 @@ impl Service {
                 seal: Box::new(move |written: &T| sealing.seal(&render(written))),
             }
         })
+    }
+
+    /// Whether `principal` has a stored answer under `key`, whatever the request it
+    /// answered (one read by the key's digest).
+    pub async fn answered_before(
+        &self,
+        principal: &Principal,
+        key: &RetryKey,
+    ) -> Result<bool, ServiceError> {
+        let key_hash = hex::encode(derived(KEY_LABEL, principal, key));
+        Ok(self.store.stored_answer(&key_hash).await?.is_some())
     }
 
     /// The answer stored for this request, if it was made before.

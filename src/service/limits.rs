@@ -34,8 +34,14 @@
 //!   task ends when the last handle to the limits is dropped (with the service).
 //! - `Retry-After` is the limiter's earliest time for the request, rounded up to
 //!   whole seconds and at least 1, so a client that waits that long is let through.
-use super::ServiceError;
+//! - A retry of a keyed write whose answer is stored costs no fit
+//!   ([`Service::charge_fit`]): it is answered from the store, with no work done, and a
+//!   client retrying after a lost answer must not be refused the answer it is owed.
+//!   Whether it is one is read from the key alone, before the body (a retry with the
+//!   key and another body is then refused 422 by the write, at no cost either).
 use super::auth::Caller;
+use super::idempotency::RetryKey;
+use super::{Service, ServiceError};
 use crate::config::{Config, RateLimit, defaults};
 use governor::clock::{Clock, DefaultClock};
 use governor::middleware::NoOpMiddleware;
@@ -213,6 +219,11 @@ impl Limits {
         }
     }
 
+    /// Whether model fits are limited at all.
+    pub fn fits_limited(&self) -> bool {
+        self.inner.fits.is_some()
+    }
+
     /// Takes a batch's frames from `key`'s allowance. A batch the service refuses for
     /// its size (none, or more than [`super::input::MAX_ESTIMATE_FRAMES`]) costs no work
     /// and is left to that refusal.
@@ -251,6 +262,27 @@ fn sweep_every(inner: Weak<Inner>, stop: CancellationToken, every: Duration) {
             }
         }
     });
+}
+
+impl Service {
+    /// Takes one model fit from the caller's allowance, unless `key` names a write of
+    /// the caller's whose answer is stored (see the module's header): that retry is
+    /// answered from the store.
+    pub async fn charge_fit(
+        &self,
+        caller: &Caller,
+        key: Option<&RetryKey>,
+    ) -> Result<(), ServiceError> {
+        if !self.limits.fits_limited() {
+            return Ok(());
+        }
+        if let Some(key) = key
+            && self.answered_before(&caller.principal, key).await?
+        {
+            return Ok(());
+        }
+        self.limits.fit(&client_key(caller))
+    }
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 //! of model fits or estimated frames gets 429 `rate_limited` with `Retry-After`, before
 //! its body is read and after its credential is checked; another client, the admin
 //! included, keeps its own allowance; without a token (the open mode) the client is
-//! its address.
+//! its address; the retry of a keyed write whose answer is stored costs nothing.
 
 use crate::common::{
     TestServer, expect_problem, formula_fist, formula_profile, formula_recording, unique,
@@ -144,6 +144,66 @@ async fn model_fits_are_limited_per_client_token() {
             .lines()
             .any(|l| l == "handfit_errors_total{code=\"rate_limited\"} 5"),
         "{metrics}"
+    );
+}
+
+#[tokio::test]
+async fn a_retry_of_a_stored_write_costs_no_fit() {
+    let Some(server) = TestServer::start_local_only(
+        "sets --fit-rate, --fit-burst and client tokens",
+        &[
+            "--no-default-profiles",
+            "--client-tokens",
+            "tok-a",
+            "--fit-rate",
+            "0.001",
+            "--fit-burst",
+            "1",
+        ],
+        &[],
+    ) else {
+        return;
+    };
+    let h = 17.0;
+    let base = server
+        .add_base_person(&json!({ "recording": formula_recording(&unique("retry"), h) }))
+        .await
+        .0;
+    let body = calibration_body(&base, h);
+    let keyed = |key: &str, body: &Value| {
+        server
+            .post("/v1/calibrations")
+            .bearer_auth("tok-a")
+            .header("Idempotency-Key", key)
+            .json(body)
+    };
+    let key = unique("retried-key");
+    // The client's one fit: a keyed write.
+    let first = keyed(&key, &body).send().await.unwrap();
+    assert_eq!(first.status(), 201);
+    let first: Value = first.json().await.unwrap();
+    // Its retries, as after a lost answer: the stored answer, not a 429.
+    for _ in 0..3 {
+        let again = keyed(&key, &body).send().await.unwrap();
+        assert_eq!(again.status(), 201);
+        assert_eq!(again.headers()["idempotent-replayed"], "true");
+        assert_eq!(again.json::<Value>().await.unwrap(), first);
+    }
+    // The burst is still spent: a new write, keyed or not, is refused.
+    expect_limited(
+        keyed(&unique("another-key"), &body).send().await.unwrap(),
+        "model fits",
+    )
+    .await;
+    expect_limited(create(&server, "tok-a", &body).await, "model fits").await;
+    // The key with another body is refused for that, at no cost either.
+    let mut other = body.clone();
+    other["user"] = json!(unique("other-user"));
+    let resp = keyed(&key, &other).send().await.unwrap();
+    let p = expect_problem(resp, 422, "unprocessable_input").await;
+    assert!(
+        p["detail"].as_str().unwrap().contains("another request"),
+        "{p}"
     );
 }
 
