@@ -99,14 +99,22 @@ pub const IDEMPOTENCY_KEY: &str = "idempotency-key";
 /// Set on an answer that was stored by an earlier request with the same key.
 pub const IDEMPOTENT_REPLAYED: &str = "idempotent-replayed";
 
+/// A request's `Idempotency-Key`, when it has one; 400 when it is malformed.
+pub(super) fn idempotency_key(parts: &Parts) -> Result<Option<RetryKey>, ApiError> {
+    match parts.headers.get(IDEMPOTENCY_KEY) {
+        Some(value) => Ok(Some(RetryKey::parse(value.as_bytes())?)),
+        None => Ok(None),
+    }
+}
+
 /// The `Idempotency-Key` of a request, with its method and path.
 fn keyed_request(parts: &Parts, body: &[u8]) -> Result<Option<KeyedRequest>, ApiError> {
-    let Some(value) = parts.headers.get(IDEMPOTENCY_KEY) else {
+    let Some(key) = idempotency_key(parts)? else {
         return Ok(None);
     };
     use sha2::Digest;
     Ok(Some(KeyedRequest {
-        key: RetryKey::parse(value.as_bytes())?,
+        key,
         operation: format!("{} {}", parts.method, parts.uri.path()),
         body_digest: sha2::Sha256::digest(body).into(),
     }))

@@ -5,10 +5,9 @@
 //! the body is parsed. Every route that can answer 429 is in [`rate_limited_routes`],
 //! which the OpenAPI check reads.
 use super::error::ApiError;
-use super::extract::IDEMPOTENCY_KEY;
+use super::extract::idempotency_key;
 use super::{Admin, Client};
 use crate::service::auth::Caller;
-use crate::service::idempotency::RetryKey;
 use crate::state::AppState;
 use axum::extract::FromRequestParts;
 use axum::http::{Method, request::Parts};
@@ -44,10 +43,7 @@ where
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
         let credential = A::from_request_parts(parts, state).await?;
         // A malformed key is the body extractor's to refuse (400); here it is no key.
-        let key = parts
-            .headers
-            .get(IDEMPOTENCY_KEY)
-            .and_then(|v| RetryKey::parse(v.as_bytes()).ok());
+        let key = idempotency_key(parts).unwrap_or(None);
         state
             .service
             .charge_fit(credential.caller(), key.as_ref())

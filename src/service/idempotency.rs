@@ -195,7 +195,7 @@ impl Service {
         key: &RetryKey,
     ) -> Result<bool, ServiceError> {
         let key_hash = hex::encode(derived(KEY_LABEL, principal, key));
-        Ok(self.store.stored_answer(&key_hash).await?.is_some())
+        Ok(self.store.answer_stored(&key_hash).await?)
     }
 
     /// The answer stored for this request, if it was made before.
@@ -231,11 +231,11 @@ impl Service {
 
     /// The last step of a keyed write: its result, or the stored answer when another
     /// write with the key committed first (this one was rolled back).
-    async fn finish<T, R>(
+    async fn finish<R>(
         &self,
         keyed: Option<&Keyed<'_, R>>,
-        result: Result<T, ServiceError>,
-    ) -> Result<Outcome<T>, ServiceError> {
+        result: Result<R, ServiceError>,
+    ) -> Result<Outcome<R>, ServiceError> {
         match (result, keyed) {
             (Err(ServiceError::Store(StoreError::KeyTaken)), Some(k)) => {
                 match self.replay(&k.retry).await? {

@@ -9,6 +9,10 @@ use super::{Lock, Store, StoreError};
 use crate::clock::now_rfc3339;
 use std::time::{Duration, SystemTime};
 
+/// The unexpired answer stored under a key's digest (`$1`, at the time `$2`): what a
+/// replay reads, and what a rate limit asks about.
+const LIVE_ANSWER: &str = "FROM idempotency WHERE key_hash = $1 AND expires_at >= $2";
+
 /// An answer ready to be stored with its write.
 #[derive(Debug, Clone)]
 pub struct Sealed {
@@ -81,9 +85,9 @@ impl Store {
     pub async fn stored_answer(&self, key_hash: &str) -> Result<Option<StoredAnswer>, StoreError> {
         let row = self
             .read(async |c| {
-                Ok(c.query(
-                    "SELECT fingerprint, status, nonce, sealed FROM idempotency WHERE key_hash = $1 AND expires_at >= $2",
-                )
+                Ok(c.query(&format!(
+                    "SELECT fingerprint, status, nonce, sealed {LIVE_ANSWER}"
+                ))
                 .bind(key_hash)
                 .bind(now_rfc3339())
                 .fetch_optional()
@@ -98,6 +102,20 @@ impl Store {
             nonce: r.get("nonce")?,
             sealed: r.get("sealed")?,
         }))
+    }
+
+    /// Whether an answer is stored under `key_hash` (as [`Store::stored_answer`] finds
+    /// one), without reading it.
+    pub async fn answer_stored(&self, key_hash: &str) -> Result<bool, StoreError> {
+        self.read(async |c| {
+            Ok(c.query(&format!("SELECT 1 AS there {LIVE_ANSWER}"))
+                .bind(key_hash)
+                .bind(now_rfc3339())
+                .fetch_optional()
+                .await?
+                .is_some())
+        })
+        .await
     }
 
     /// Deletes expired answers; how many.

@@ -370,12 +370,10 @@ impl Store {
         let Some(cutoff) = kept.cutoff() else {
             return Ok(0);
         };
-        self.write(Lock::Rows, async |c| {
-            Ok(c.query("DELETE FROM erasures WHERE erased_at < $1")
-                .bind(cutoff.as_str())
-                .execute()
-                .await?)
-        })
+        self.delete_older(
+            "DELETE FROM erasures WHERE calibration_id IN (SELECT calibration_id FROM erasures WHERE erased_at < $1 LIMIT $2)",
+            &cutoff,
+        )
         .await
     }
 
