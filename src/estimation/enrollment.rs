@@ -328,7 +328,7 @@ fn finger_gains(enrollment: &Enrollment, motions: &mut BTreeMap<String, BlendMot
 }
 
 /// eqs 13.2-13.4 and 13.6 for one motion: its blend motion and sample points. `prior`
-/// holds the map in effect and the prior's means through it.
+/// holds the map in effect.
 fn adapt_motion(
     prior: &BlendMotion,
     prior_points: &[PointStats],
@@ -386,14 +386,11 @@ fn adapt_motion(
         .collect();
     // eq 13.6.
     if options.shrink_means {
-        let prior_means: Vec<Sensors> = if map == prior.map {
-            prior.means.clone()
-        } else {
-            prior_points
-                .iter()
-                .map(|p| pull_back(&map, &p.mean))
-                .collect()
-        };
+        // The prior's means through the map in effect (eq 12.3), refitted or not.
+        let prior_means: Vec<Sensors> = prior_points
+            .iter()
+            .map(|p| pull_back(&map, &p.mean))
+            .collect();
         shrink(&mut means, &prior_means, &covs, k);
     }
     let points = means

@@ -84,43 +84,43 @@ impl Service {
         let entry = &self.entry(caller, action::CLIENT_CREATE, None);
         let result = self
             .write_once(keyed, |answering| async move {
-            let name = Name::parse("name", name)?;
-            if self.access.configured_names().any(|n| n == name.as_str()) {
-                return Err(ServiceError::Conflict(format!(
-                    "the name {:?} is a configured principal's",
-                    name.as_str()
-                )));
-            }
-            let token = draw_token();
-            let scope = scope.unwrap_or(ClientScope::Client);
-            let audit = entry
-                .clone()
-                .with_detail(serde_json::json!({"name": name.as_str(), "scope": scope}));
-            let answer = |row: &ClientRow| {
-                let first = &row.tokens[0];
-                (
-                    ClientView::from(row.clone()),
-                    DrawnToken {
-                        id: first.id.clone(),
-                        token: token.clone(),
-                        created_at: first.created_at.clone(),
-                    },
-                )
-            };
-            let sealed = answering.map(|render| move |row: &ClientRow| render(&answer(row)));
-            let row = self
-                .store
-                .insert_client(
-                    name.as_str(),
-                    scope,
-                    &hex::encode(token_digest(&token)),
-                    &audit,
-                    sealed.as_ref().map(|f| f as Answering<'_, ClientRow>),
-                )
-                .await?;
-            self.access.stored_token_drawn();
-            tracing::info!(id = %row.id, name = %row.name, scope = scope.as_str(), "client created");
-            Ok(answer(&row))
+                let name = Name::parse("name", name)?;
+                if self.access.configured_names().any(|n| n == name.as_str()) {
+                    return Err(ServiceError::Conflict(format!(
+                        "the name {:?} is a configured principal's",
+                        name.as_str()
+                    )));
+                }
+                let token = draw_token();
+                let scope = scope.unwrap_or(ClientScope::Client);
+                let audit = entry
+                    .clone()
+                    .with_detail(serde_json::json!({"name": name.as_str(), "scope": scope}));
+                let answer = |row: &ClientRow| {
+                    let first = &row.tokens[0];
+                    (
+                        ClientView::from(row.clone()),
+                        DrawnToken {
+                            id: first.id.clone(),
+                            token: token.clone(),
+                            created_at: first.created_at.clone(),
+                        },
+                    )
+                };
+                let sealed = answering.map(|render| move |row: &ClientRow| render(&answer(row)));
+                let row = self
+                    .store
+                    .insert_client(
+                        name.as_str(),
+                        scope,
+                        &hex::encode(token_digest(&token)),
+                        &audit,
+                        sealed.as_ref().map(|f| f as Answering<'_, ClientRow>),
+                    )
+                    .await?;
+                self.access.stored_token_drawn();
+                tracing::info!(id = %row.id, name = %row.name, scope = scope.as_str(), "client created");
+                Ok(answer(&row))
             })
             .await;
         self.refused(entry, result).await
