@@ -5,7 +5,7 @@
 //! [`StoreError::KeyTaken`], so there is one stored object per key whatever races.
 //! Expired answers are pruned with the session records.
 use super::conn::Lease;
-use super::{Lock, Store, StoreError};
+use super::{Store, StoreError};
 use crate::clock::now_rfc3339;
 use std::time::{Duration, SystemTime};
 
@@ -118,14 +118,13 @@ impl Store {
         .await
     }
 
-    /// Deletes expired answers; how many.
+    /// Deletes expired answers, in batches as the other prunes do (so a backlog does
+    /// not hold the write lock in one long transaction); how many.
     pub async fn prune_idempotency(&self) -> Result<u64, StoreError> {
-        self.write(Lock::Rows, async |c| {
-            Ok(c.query("DELETE FROM idempotency WHERE expires_at < $1")
-                .bind(now_rfc3339())
-                .execute()
-                .await?)
-        })
+        self.delete_older(
+            "DELETE FROM idempotency WHERE key_hash IN (SELECT key_hash FROM idempotency WHERE expires_at < $1 ORDER BY expires_at LIMIT $2)",
+            &now_rfc3339(),
+        )
         .await
     }
 }

@@ -771,3 +771,39 @@ async fn audit_entries_are_kept_to_their_retention() {
         store.close().await;
     }
 }
+
+/// Expired idempotency answers are pruned in batches until none is left, more than one
+/// batch of them too; a live answer is kept.
+#[tokio::test]
+async fn expired_answers_are_pruned_past_one_batch() {
+    let dir = tempfile::tempdir().unwrap();
+    let url = format!("sqlite://{}", dir.path().join("i.db").display());
+    let store = Store::open(&url).await.unwrap();
+    let pool = sqlx::SqlitePool::connect(&url).await.unwrap();
+    // 5002 expired rows (one batch is 5000) and one that expires in 2999.
+    sqlx::query(
+        "WITH RECURSIVE k(n) AS (SELECT 1 UNION ALL SELECT n + 1 FROM k WHERE n < 5002) \
+         INSERT INTO idempotency (key_hash, fingerprint, status, nonce, sealed, object, created_at, expires_at) \
+         SELECT 'old' || n, 'f', 201, X'00', X'00', NULL, '2000-01-01T00:00:00.000Z', '2000-01-02T00:00:00.000Z' FROM k",
+    )
+    .execute(&pool)
+    .await
+    .unwrap();
+    sqlx::query(
+        "INSERT INTO idempotency (key_hash, fingerprint, status, nonce, sealed, object, created_at, expires_at) \
+         VALUES ('live', 'f', 201, X'00', X'00', NULL, '2000-01-01T00:00:00.000Z', '2999-01-01T00:00:00.000Z')",
+    )
+    .execute(&pool)
+    .await
+    .unwrap();
+    // (The store's own task may prune some first: what is asserted is what is left.)
+    store.prune_idempotency().await.unwrap();
+    let left: Vec<String> = sqlx::query_scalar("SELECT key_hash FROM idempotency")
+        .fetch_all(&pool)
+        .await
+        .unwrap();
+    assert_eq!(left, ["live"]);
+    assert_eq!(store.prune_idempotency().await.unwrap(), 0);
+    pool.close().await;
+    store.close().await;
+}
