@@ -362,8 +362,47 @@ fn render_family(t: &FamilyTable, populations: usize) -> String {
             if let Some(o) = r.over_own {
                 let _ = write!(out, "; {o:.2} x own");
             }
+            if a.worse > 0 {
+                let by: Vec<String> = t
+                    .variants
+                    .iter()
+                    .zip(&a.worse_by_variant)
+                    .map(|(v, n)| format!("{} {n}", v.name))
+                    .collect();
+                let _ = write!(out, "; worse on {}", by.join(", "));
+            }
             let _ = writeln!(out);
         }
+    }
+    let motions: Vec<&str> = t
+        .rows
+        .iter()
+        .flat_map(|r| r.motions.iter().map(|c| c.motion.as_str()))
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    let _ = writeln!(
+        out,
+        "per motion, across the family (mean of the variant means):"
+    );
+    let _ = write!(out, "  {:<24}", "method");
+    for m in &motions {
+        let _ = write!(out, " {:>18}", m);
+    }
+    out.push('\n');
+    for r in &t.rows {
+        let _ = write!(out, "  {:<24}", r.method.label());
+        for m in &motions {
+            match r.motions.iter().find(|c| c.motion == *m) {
+                Some(c) => {
+                    let _ = write!(out, " {:>18.2}", c.mean);
+                }
+                None => {
+                    let _ = write!(out, " {:>18}", "-");
+                }
+            }
+        }
+        out.push('\n');
     }
     let _ = writeln!(out, "worst users:");
     for r in &t.rows {

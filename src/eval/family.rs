@@ -61,6 +61,18 @@ pub struct AgainstThesis {
     /// The largest excess, degrees (0 when it is never worse), and whose.
     pub largest_excess: f64,
     pub largest_excess_user: String,
+    /// `worse`, variant by variant, in the order of [`FamilyTable::variants`]: where
+    /// the thesis's method holds its own.
+    pub worse_by_variant: Vec<usize>,
+}
+
+/// One method on one motion across the family.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MotionCell {
+    pub motion: String,
+    /// The mean over the variants of each variant's mean over its users' per-frame
+    /// error on this motion, degrees.
+    pub mean: f64,
 }
 
 /// One method's cells.
@@ -76,6 +88,9 @@ pub struct FamilyRow {
     pub against_thesis: Option<AgainstThesis>,
     /// The across-family mean over `own`'s (the limit), when both apply.
     pub over_own: Option<f64>,
+    /// Across the family, motion by motion in name order: which motions a method's
+    /// error comes from.
+    pub motions: Vec<MotionCell>,
 }
 
 /// What a variant was.
@@ -157,8 +172,9 @@ fn against_thesis(runs: &[VariantRun], m: Method) -> Option<AgainstThesis> {
         worse: 0,
         largest_excess: 0.0,
         largest_excess_user: String::new(),
+        worse_by_variant: vec![0; runs.len()],
     };
-    for r in runs {
+    for (v, r) in runs.iter().enumerate() {
         for (seed, users) in &r.populations {
             for u in users {
                 let (Some(e), Some(t)) = (
@@ -170,6 +186,7 @@ fn against_thesis(runs: &[VariantRun], m: Method) -> Option<AgainstThesis> {
                 out.users += 1;
                 if e > t {
                     out.worse += 1;
+                    out.worse_by_variant[v] += 1;
                     if e - t > out.largest_excess {
                         out.largest_excess = e - t;
                         out.largest_excess_user = format!("{} seed {seed} {}", r.name, u.name);
@@ -179,6 +196,37 @@ fn against_thesis(runs: &[VariantRun], m: Method) -> Option<AgainstThesis> {
         }
     }
     (out.users > 0).then_some(out)
+}
+
+/// `m` motion by motion: per variant the mean over the users who did the motion, then
+/// the mean over the variants where anyone did (as [`across`] weighs variants).
+fn per_motion(runs: &[VariantRun], m: Method) -> Vec<MotionCell> {
+    let mut variant_means: std::collections::BTreeMap<&str, Vec<f64>> = Default::default();
+    for r in runs {
+        let mut sums: std::collections::BTreeMap<&str, (f64, usize)> = Default::default();
+        for u in r.populations.iter().flat_map(|(_, users)| users) {
+            for mo in &u.motions {
+                if let Some(res) = mo.get(m) {
+                    let e = sums.entry(mo.motion.as_str()).or_default();
+                    e.0 += res.frame_error.mean;
+                    e.1 += 1;
+                }
+            }
+        }
+        for (motion, (sum, n)) in sums {
+            variant_means
+                .entry(motion)
+                .or_default()
+                .push(sum / n as f64);
+        }
+    }
+    variant_means
+        .into_iter()
+        .map(|(motion, means)| MotionCell {
+            motion: motion.to_string(),
+            mean: means.iter().sum::<f64>() / means.len() as f64,
+        })
+        .collect()
 }
 
 /// The table of these runs: every method that was scored on some user of some run,
@@ -202,6 +250,7 @@ pub fn tabulate(runs: &[VariantRun]) -> FamilyTable {
                 variants,
                 against_thesis: against_thesis(runs, m),
                 over_own: None,
+                motions: per_motion(runs, m),
             }
         })
         .collect();
@@ -447,6 +496,23 @@ mod tests {
         assert_eq!(o.across.as_ref().unwrap().mean, 2.0);
         assert_eq!(t.variants[0].seeds, [1, 2]);
         assert_eq!(t.variants[0].users, 3);
+        // Fixed against personalized: worse only for population 2's u1 of a (8 > 1);
+        // equal is not worse (b's 2 and 2).
+        let fa = t.rows[1].against_thesis.as_ref().unwrap();
+        assert_eq!((fa.worse, fa.users), (1, 4));
+        assert_eq!(fa.worse_by_variant, [1, 0]);
+        assert_eq!(fa.largest_excess_user, "a seed 2 u1");
+        // Personalized by motion: m0 is (4 + 9 + 1) / 3 on a and 2 on b, so their mean;
+        // m1 only a's u1 did.
+        let motions: Vec<(&str, f64)> = p
+            .motions
+            .iter()
+            .map(|c| (c.motion.as_str(), c.mean))
+            .collect();
+        assert_eq!(motions.len(), 2);
+        assert_eq!(motions[0].0, "m0");
+        assert!((motions[0].1 - (14.0 / 3.0 + 2.0) / 2.0).abs() < 1e-12);
+        assert_eq!(motions[1], ("m1", 6.0));
     }
 
     #[test]
