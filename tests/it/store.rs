@@ -659,17 +659,24 @@ async fn an_unreachable_database_is_named_and_a_lost_one_is_unavailable() {
     store.close().await;
 }
 
+/// A store on a fresh SQLite file, and a pool of the test's own on that file, for rows
+/// it reads or ages behind the store's back.
+async fn sqlite_store_with_pool() -> (tempfile::TempDir, Store, sqlx::SqlitePool) {
+    let dir = tempfile::tempdir().unwrap();
+    let url = format!("sqlite://{}", dir.path().join("t.db").display());
+    let store = Store::open(&url).await.unwrap();
+    let pool = sqlx::SqlitePool::connect(&url).await.unwrap();
+    (dir, store, pool)
+}
+
 #[tokio::test]
 async fn erasures_are_kept_for_the_polls_then_pruned() {
-    let dir = tempfile::tempdir().unwrap();
-    let url = format!("sqlite://{}", dir.path().join("e.db").display());
-    let store = Store::open(&url).await.unwrap();
+    let (_dir, store, pool) = sqlite_store_with_pool().await;
     let cal = a_calibration(&store).await;
     let erased = store.erase_user("u", None, &audit()).await.unwrap();
     assert_eq!(erased.calibrations, std::slice::from_ref(&cal));
     // Recent: kept, for every server's next poll.
     assert_eq!(store.prune_erasures().await.unwrap(), 0);
-    let pool = sqlx::SqlitePool::connect(&url).await.unwrap();
     let seen: Vec<String> = sqlx::query_scalar("SELECT calibration_id FROM erasures")
         .fetch_all(&pool)
         .await
@@ -776,10 +783,7 @@ async fn audit_entries_are_kept_to_their_retention() {
 /// batch of them too; a live answer is kept.
 #[tokio::test]
 async fn expired_answers_are_pruned_past_one_batch() {
-    let dir = tempfile::tempdir().unwrap();
-    let url = format!("sqlite://{}", dir.path().join("i.db").display());
-    let store = Store::open(&url).await.unwrap();
-    let pool = sqlx::SqlitePool::connect(&url).await.unwrap();
+    let (_dir, store, pool) = sqlite_store_with_pool().await;
     // 5002 expired rows (one batch is 5000) and one that expires in 2999.
     sqlx::query(
         "WITH RECURSIVE k(n) AS (SELECT 1 UNION ALL SELECT n + 1 FROM k WHERE n < 5002) \
