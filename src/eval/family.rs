@@ -20,7 +20,7 @@ use super::report::UserResult;
 use super::{EvalConfig, EvalError, Population, run_experiment};
 use crate::sim::{Variant, describe};
 use serde::Serialize;
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -201,9 +201,9 @@ fn against_thesis(runs: &[VariantRun], m: Method) -> Option<AgainstThesis> {
 /// `m` motion by motion: per variant the mean over the users who did the motion, then
 /// the mean over the variants where anyone did (as [`across`] weighs variants).
 fn per_motion(runs: &[VariantRun], m: Method) -> Vec<MotionCell> {
-    let mut variant_means: std::collections::BTreeMap<&str, Vec<f64>> = Default::default();
+    let mut variant_means: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
     for r in runs {
-        let mut sums: std::collections::BTreeMap<&str, (f64, usize)> = Default::default();
+        let mut sums: BTreeMap<&str, (f64, usize)> = BTreeMap::new();
         for u in r.populations.iter().flat_map(|(_, users)| users) {
             for mo in &u.motions {
                 if let Some(res) = mo.get(m) {
