@@ -34,8 +34,34 @@ async fn expect_limited(resp: reqwest::Response, what: &str) {
     assert!(detail.contains("burst"), "{detail}");
 }
 
-fn calibration_body(base: &str, h: f64) -> Value {
-    json!({ "user": unique("limited"), "fist": formula_fist(h), "mode": { "fixed": base } })
+/// The hand size of the tests' one base person and of their users' fists, cm.
+const H: f64 = 17.0;
+
+/// A server with these client tokens, a fit rate of one per 1000 s and this burst, and
+/// its one base person (added by the admin, a fit of the admin's); with a calibration
+/// request on that base person. `None` where the tests cannot start a server of their
+/// own (the test then says it skips). Also gives the base person's id.
+async fn server_with_fit_limits(tokens: &str, burst: &str) -> Option<(TestServer, String, Value)> {
+    let server = TestServer::start_local_only(
+        "sets --fit-rate, --fit-burst and client tokens",
+        &[
+            "--no-default-profiles",
+            "--client-tokens",
+            tokens,
+            "--fit-rate",
+            "0.001",
+            "--fit-burst",
+            burst,
+        ],
+        &[],
+    )?;
+    let base = server
+        .add_base_person(&json!({ "recording": formula_recording(&unique("limits-base"), H) }))
+        .await
+        .0;
+    let body =
+        json!({ "user": unique("limited"), "fist": formula_fist(H), "mode": { "fixed": base } });
+    Some((server, base, body))
 }
 
 async fn create(server: &TestServer, token: &str, body: &Value) -> reqwest::Response {
@@ -50,28 +76,10 @@ async fn create(server: &TestServer, token: &str, body: &Value) -> reqwest::Resp
 
 #[tokio::test]
 async fn model_fits_are_limited_per_client_token() {
-    let Some(server) = TestServer::start_local_only(
-        "sets --fit-rate, --fit-burst and client tokens",
-        &[
-            "--no-default-profiles",
-            "--client-tokens",
-            "tok-a,tok-b",
-            "--fit-rate",
-            "0.001",
-            "--fit-burst",
-            "2",
-        ],
-        &[],
-    ) else {
+    // The admin's first fit: the base person.
+    let Some((server, base, body)) = server_with_fit_limits("tok-a,tok-b", "2").await else {
         return;
     };
-    let h = 17.0;
-    // The admin's first fit: a base person.
-    let base = server
-        .add_base_person(&json!({ "recording": formula_recording(&unique("fits"), h) }))
-        .await
-        .0;
-    let body = calibration_body(&base, h);
 
     // Client a: its burst of two, then 429.
     let mut made = Vec::new();
@@ -122,7 +130,7 @@ async fn model_fits_are_limited_per_client_token() {
     expect_limited(resp, "model fits").await;
     let resp = server
         .admin(Method::PUT, &format!("/v1/base-persons/{base}"))
-        .json(&json!({ "profile": formula_profile(&unique("again"), h) }))
+        .json(&json!({ "profile": formula_profile(&unique("again"), H) }))
         .send()
         .await
         .unwrap();
@@ -149,27 +157,9 @@ async fn model_fits_are_limited_per_client_token() {
 
 #[tokio::test]
 async fn a_retry_of_a_stored_write_costs_no_fit() {
-    let Some(server) = TestServer::start_local_only(
-        "sets --fit-rate, --fit-burst and client tokens",
-        &[
-            "--no-default-profiles",
-            "--client-tokens",
-            "tok-a",
-            "--fit-rate",
-            "0.001",
-            "--fit-burst",
-            "1",
-        ],
-        &[],
-    ) else {
+    let Some((server, _, body)) = server_with_fit_limits("tok-a", "1").await else {
         return;
     };
-    let h = 17.0;
-    let base = server
-        .add_base_person(&json!({ "recording": formula_recording(&unique("retry"), h) }))
-        .await
-        .0;
-    let body = calibration_body(&base, h);
     let keyed = |key: &str, body: &Value| {
         server
             .post("/v1/calibrations")
